@@ -22,6 +22,18 @@ from .wheel import Wheel
 
 __version__ = "0.1.0.dev0"
 
+#: Subpackages imported on first use (``tracopt.mpc``, ...), so that ``import tracopt``
+#: stays light.
+_SUBPACKAGES = ("mpc", "design", "estimation")
+
+
+def __getattr__(name):
+    if name in _SUBPACKAGES:
+        import importlib
+
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 __all__ = [
                       "ConstantSinkage",
                       "CriticalSlipSinkage",

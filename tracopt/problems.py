@@ -52,6 +52,17 @@ KINDS = {
     "sinkage": (("wheel", "soil", "sinkage"), ("csv", "npz", "png")),
     "report": ((), ()),
 }
+
+#: Problem kinds defined outside this module: kind -> module. The module provides
+#: ``SECTIONS`` (sections required besides [output]), ``FORMATS`` (result formats),
+#: ``parse(err, table, common) -> Problem`` and ``solve(problem, progress) ->
+#: (data, inputs, results, lines, files)`` (see :func:`tracopt.runner.solve`); the
+#: keys of ``results`` also appear at the top level of ``summary.json``.
+PLUGIN_KINDS = {
+    "mpc": "tracopt.mpc.problem",
+    "design": "tracopt.design.problem",
+    "fit": "tracopt.estimation.problem",
+}
 _TOP = ("kind", "title", "description", "output")
 _SOIL_PARAMS = ("n", "k_c", "k_phi", "cohesion", "friction_angle",
                 "shear_deformation_modulus", "c1", "c2")
@@ -232,10 +243,12 @@ def parse_problem(table: dict, origin: str = "<string>") -> Problem:
     if "kind" not in table:
         err.fail(f"missing key 'kind'; allowed: {_names(KINDS)}")
     kind = table["kind"]
-    if not isinstance(kind, str) or kind not in KINDS:
-        err.fail(f"kind must be one of {_names(KINDS)}, got {kind!r}"
-                 + _hint(kind, KINDS))
-    required, formats = KINDS[kind]
+    every = {**KINDS, **PLUGIN_KINDS}
+    if not isinstance(kind, str) or kind not in every:
+        err.fail(f"kind must be one of {_names(every)}, got {kind!r}"
+                 + _hint(kind, every))
+    plugin = plugin_module(kind)
+    required, formats = (plugin.SECTIONS, plugin.FORMATS) if plugin else KINDS[kind]
     allowed = _TOP[:3] + required + _TOP[3:]
     for key in table:
         if key not in allowed:
@@ -250,6 +263,8 @@ def parse_problem(table: dict, origin: str = "<string>") -> Problem:
               "title": err.text(table, "title", "top level"),
               "description": err.text(table, "description", "top level"),
               "output": _output(err, table.get("output", {}), kind, formats, origin)}
+    if plugin is not None:
+        return plugin.parse(err, table, common)
     if kind == "report":
         return ReportProblem(**common)
     soil = _soil(err, err.section(table, "soil"))
@@ -481,6 +496,15 @@ def _surface(err: _Errors, sec: dict, soil: SoilSpec, common: dict) -> SurfacePr
             axes.append((name, vals))
     slip = err.slip(sec.get("slip", [0.0, 1.0]), "[surface] slip")
     return SurfaceProblem(**common, soil=soil, axes=tuple(axes), width=width, slip=slip)
+
+
+def plugin_module(kind: str):
+    """The module that defines problem kind ``kind`` (None for the built-in kinds)."""
+    if kind not in PLUGIN_KINDS:
+        return None
+    import importlib
+
+    return importlib.import_module(PLUGIN_KINDS[kind])
 
 
 def __getattr__(name):

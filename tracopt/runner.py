@@ -27,6 +27,7 @@ from .problems import (
     RunResult,
     SinkageProblem,
     SurfaceProblem,
+    plugin_module,
 )
 
 _MARKERS = {"no-limit": "^", "no-traction": "v"}
@@ -75,8 +76,10 @@ def solve(problem: Problem, out=None, *, progress: bool | None = None) -> RunRes
         data, inputs, lines, files = rep, {}, [rep["text"]], []
         results = {k: v for k, v in rep.items() if k != "text"}
     else:
+        plugin = plugin_module(problem.kind)
+        solver = plugin.solve if plugin is not None else _SOLVERS[type(problem)]
         try:
-            data, inputs, results, lines, files = _SOLVERS[type(problem)](problem, progress)
+            data, inputs, results, lines, files = solver(problem, progress)
         except ValueError as exc:  # e.g. LoadNotCarriedError: the file asked for it
             raise ProblemError(problem.origin, str(exc)) from exc
     names = list(data["files"]) if isinstance(problem, ReportProblem) else []
@@ -84,7 +87,8 @@ def solve(problem: Problem, out=None, *, progress: bool | None = None) -> RunRes
         write(out / name)
         names.append(name)
     names.append("summary.json")
-    summary = _jsonable({**head, "files": names, "inputs": inputs, "results": results})
+    top = results if plugin_module(problem.kind) is not None else {}
+    summary = _jsonable({**head, "files": names, "inputs": inputs, "results": results, **top})
     atomic_write_json(out / "summary.json", summary)
     label = problem.title or f"{problem.kind} problem {problem.origin}"
     text = "\n".join([f"{label}\nresults in {out}/ ({', '.join(names)})", *lines])
