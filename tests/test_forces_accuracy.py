@@ -253,6 +253,46 @@ def test_wheel_forces_match_reference_strong_braking_deep_sinkage_full():
     _assert_accurate(_strong_braking_cases(full=True), "strong braking, deep sinkage (288)")
 
 
+def _sign_change_cases(count: int, seed: int) -> list[Case]:
+    """Braking with an interior sign change of j, deep sinkage and large r/K.
+
+    For 1 - sin(tf)/tf < -s < 1 - cos(tf) the shear displacement j changes sign at an
+    interior angle theta_j, around which the shear function saturates within a layer of
+    width ~K (1 + s) / (r (cos theta_j - 1 - s)) on both sides; near the top of the
+    window (theta_j close to 0, thin layers) and at h/r -> 0.95 these layers are the
+    hardest part of the contact integral to resolve. r/K is drawn from [100, 400].
+    """
+    rng = np.random.default_rng(seed)
+    cases = []
+    for i in range(count):
+        hr = rng.uniform(0.85, 0.95)
+        tf = math.acos(1.0 - hr)
+        lo, hi = 1.0 - math.sin(tf) / tf, 1.0 - math.cos(tf)
+        s = -(lo + (hi - lo) * rng.uniform(0.9, 0.999))
+        K = math.exp(rng.uniform(math.log(0.005), math.log(0.02)))
+        r = min(K * math.exp(rng.uniform(math.log(100.0), math.log(400.0))), 2.0)
+        k_c, k_phi = PAPER_MODULI[i % 2]
+        cases.append(Case(r, rng.uniform(0.05, 0.5), rng.uniform(0.5, 1.6), k_c, k_phi,
+                          rng.uniform(0.0, 5000.0), rng.uniform(15.0, 45.0), K, 0.4, 0.15,
+                          hr, float(s)))
+    return cases
+
+
+def test_wheel_forces_match_reference_braking_sign_change_thin_layers():
+    """Thin shear layers around the braking sign change of j (40 points).
+
+    This region was under-resolved (errors up to 2e-9) before the layouts of
+    tracopt.contact.layout_function and their node counts were tuned on it.
+    """
+    _assert_accurate(_sign_change_cases(40, seed=11), "braking sign change, thin layers (40)")
+
+
+@pytest.mark.slow
+def test_wheel_forces_match_reference_braking_sign_change_thin_layers_full():
+    """As above, 400 points."""
+    _assert_accurate(_sign_change_cases(400, seed=12), "braking sign change, thin layers (400)")
+
+
 @pytest.mark.parametrize("soil_name", sorted(PAPER_SOILS))
 def test_wheel_forces_match_reference_paper_soils_grid(soil_name):
     """Paper soils on the nominal wheel r = b = 0.1 m, on an h/r x s grid,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import tracopt
-from tracopt.contact import contact_forces, force_function
+from tracopt.contact import BRAKING_LAYOUTS, contact_forces, force_function, layout_function
 from tracopt.engine import evaluate
 
 DRY = tracopt.soils.get("dry-sand")
@@ -47,16 +47,42 @@ def test_branch_functions_equal_general_function(r, b, h, s):
 
 
 def test_compiled_engine_equals_sx_function():
+    # the engine sorts states to the branch function laid out for them (driving, or a
+    # braking layout of layout_function); each must equal that SX function evaluated
+    # by CasADi's virtual machine
     rng = np.random.default_rng(3)
-    h = rng.uniform(0.005, 0.95, 300) * 0.2
-    s = rng.uniform(-1, 1, 300)
-    num = evaluate("forces", h, s, 0.2, 0.15, LUNAR.parameter_vector())
-    f = force_function("general").map(300)
-    sx = [np.asarray(v).ravel() for v in f(h[None, :], s[None, :], 0.2, 0.15,
-                                             LUNAR.parameter_vector())]
-    for a, b in zip(num, sx):
+    m = 400
+    h = rng.uniform(0.005, 0.95, m) * 0.2
+    s = rng.uniform(-1, 1, m)
+    s[:100] = -rng.uniform(0.2, 0.6, 100)  # interior sign changes of j: every layout
+    p = LUNAR.parameter_vector()
+    num = np.array(evaluate("forces", h, s, 0.2, 0.15, p))
+    codes = np.asarray(layout_function().map(m)(h[None, :], s[None, :], 0.2, 0.15, p)).ravel()
+    modes = np.where(s >= 0, "driving",
+                     np.array([f"braking_{BRAKING_LAYOUTS[int(c)]}" for c in codes]))
+    assert set(modes) == {"driving", *(f"braking_{name}" for name in BRAKING_LAYOUTS)}
+    for mode in set(modes):
+        sel = np.flatnonzero(modes == mode)
+        f = force_function(mode).map(sel.size)
+        sx = np.array([np.asarray(v).ravel() for v in f(h[None, sel], s[None, sel], 0.2, 0.15, p)])
         # same expressions, compiled C vs CasADi's virtual machine: rounding only
-        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.max(np.abs(b)))
+        np.testing.assert_allclose(num[:, sel], sx, rtol=1e-12,
+                                   atol=1e-12 * np.max(np.abs(sx)), err_msg=mode)
+
+
+def test_braking_layouts_agree_with_general_function():
+    # each specialised layout against the general braking function (different break
+    # points and node counts): equal to the quadrature error, far below the 1e-9 target
+    rng = np.random.default_rng(5)
+    m = 200
+    h = rng.uniform(0.005, 0.95, m) * 0.2
+    s = -rng.uniform(0, 1, m)
+    p = DRY.parameter_vector()
+    num = np.array(evaluate("forces", h, s, 0.2, 0.15, p))
+    sx = np.array([np.asarray(v).ravel()
+                   for v in force_function("braking").map(m)(h[None, :], s[None, :], 0.2, 0.15, p)])
+    scale = np.maximum(np.abs(sx[0]), np.abs(sx[1]))
+    assert np.max(np.abs(num[:2] - sx[:2]) / scale) < 1e-10  # both within 1e-10 of exact
 
 
 def test_no_nan_in_derivatives_at_the_edges():

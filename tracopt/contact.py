@@ -71,17 +71,26 @@ class QuadratureOptions:
 
 
 #: Default node counts per branch, chosen so that the worst relative error over the
-#: accuracy domain of docs/model.md stays >= 100x below 1e-9 (driving: 64 nodes per
-#: state; braking, with its sign change and thinner layers: 220 nodes per state).
+#: accuracy domain of docs/model.md stays >= 15x below 1e-9 on the tuning samples
+#: (driving: 64 nodes per state; braking: 84 to 208 by layout, see docs/model.md).
 DRIVING_QUADRATURE = QuadratureOptions(rear=16, front=16, layer=24, entry_layer=32)
 BRAKING_QUADRATURE = QuadratureOptions(rear=20, front=20, layer=24, entry_layer=48)
+#: Node counts of the braking layouts (see :func:`layout_function`); None is the general
+#: layout that decides between them symbolically.
+BRAKING_QUADRATURES = {
+    None: QuadratureOptions(rear=20, front=20, layer=28, entry_layer=48),
+    "root": QuadratureOptions(rear=20, front=20, layer=20, entry_layer=40),
+    "noroot": QuadratureOptions(rear=24, front=24, layer=24, entry_layer=36),
+    "root_left": QuadratureOptions(rear=20, front=16, layer=30, entry_layer=36),
+    "root_right": QuadratureOptions(rear=20, front=20, layer=28, entry_layer=40),
+}
 DEFAULT_QUADRATURE = None
 
-#: "braking_root" / "braking_noroot" build the braking branch for states known to have
-#: (not to have) an interior sign change of j, see :func:`braking_has_interior_zero`;
-#: the numeric engine sorts states between them, which saves the layer nodes at theta_j
-#: where there is none.
-MODES = ("general", "driving", "braking", "braking_root", "braking_noroot")
+#: "braking_<layout>" builds the braking branch for states of one layout of
+#: :data:`BRAKING_LAYOUTS` (see :func:`layout_function`); the numeric engine sorts the
+#: states between them, which saves the nodes of intervals that are empty for a state.
+MODES = ("general", "driving", "braking", "braking_root", "braking_noroot",
+         "braking_root_left", "braking_root_right")
 
 
 def _integrate(intervals, integrand):
@@ -133,7 +142,7 @@ def _layer_nodes(end, tail, side, x0, x1, alpha, region, nodes, grading):
     out = []
     for phi, w in zip(rule.phi, rule.weights):
         y = float(phi)
-        x = ca.expm1(l0 + stretch * y) / alpha
+        x = ca.expm1(l0 + stretch * y) * (1 / alpha)  # 1/alpha: one division a layer
         dx = stretch * (x + 1 / alpha)  # = stretch exp(l0 + stretch y) / alpha
         theta = end + side * x
         depth_front = tail - side * x
@@ -204,10 +213,10 @@ def contact_forces(sinkage, slip, radius, width, soil, *, mode="general",
     if mode in ("general", "driving"):
         results["driving"] = _driving(theta_f, theta_m, slip, radius, modulus, stresses,
                                       quadrature or DRIVING_QUADRATURE)
-    if mode in ("general", "braking", "braking_root", "braking_noroot"):
-        zero = {"braking_root": True, "braking_noroot": False}.get(mode)
+    if mode == "general" or mode.startswith("braking"):
+        layout = mode[len("braking_"):] if mode.startswith("braking_") else None
         results["braking"] = _braking(theta_f, theta_m, slip, radius, modulus, stresses,
-                                      quadrature or BRAKING_QUADRATURE, zero)
+                                      quadrature or BRAKING_QUADRATURES[layout], layout)
     if mode == "general":
         drive = slip >= 0
         integrals = [ca.if_else(drive, d, b)
@@ -244,69 +253,130 @@ def _driving(theta_f, theta_m, slip, radius, modulus, stresses, q):
     return _integrate(intervals, lambda th, d, region: stresses(th, d, region, shear))
 
 
-def _braking_root(theta_f, u):
-    """Interior zero theta_j of g(theta) = u (theta_f - theta) - (sin theta_f - sin theta).
-
-    g is concave with g(theta_f) = 0; a second zero exists iff g(0) < 0 and
-    g'(theta_f) = cos theta_f - u < 0. Newton's method started at theta = 0 then
-    increases monotonically to it (the tangent of a concave function lies above it).
-    Returns (theta_j, exists).
-    """
-    sin_f = ca.sin(theta_f)
-    exists = ca.logic_and(u * theta_f - sin_f < 0, ca.cos(theta_f) - u < 0)
-    theta = 0 * theta_f
-    for _ in range(NEWTON_ITERATIONS):
-        g = u * (theta_f - theta) - (sin_f - ca.sin(theta))
-        dg = ca.fmax(ca.cos(theta) - u, 1e-14)
-        theta = ca.fmin(ca.fmax(theta - g / dg, 0), theta_f)
-    return theta, exists
-
-
 def braking_has_interior_zero(theta_f, slip):
     """Whether j changes sign inside the contact at braking slip s (numpy or SX).
 
-    With u = 1 + s: u theta_f < sin theta_f and u > cos theta_f (see _braking_root).
+    With u = 1 + s: u theta_f < sin theta_f and u > cos theta_f: g(theta) = u (theta_f - theta) - (sin theta_f - sin theta) is
+    concave with g(theta_f) = 0, and has a second zero iff g(0) < 0 and g'(theta_f) < 0.
+    Newton's method from theta = 0 then increases monotonically to it (the tangent of
+    a concave function lies above it), see :func:`_braking_geometry`.
     """
     u = np.maximum(1 + slip, st.BRAKING_FLOOR)
     return (u * theta_f - np.sin(theta_f) < 0) & (np.cos(theta_f) - u < 0)
 
 
-def _braking(theta_f, theta_m, slip, radius, modulus, stresses, q, interior_zero=None):
-    """Integrals for -1 <= s < 0: j may change sign at theta_j inside the contact.
+#: Relative clearance [of theta_f] that theta_m must keep from the theta_j layers for a
+#: state to be given a layout with a fixed order of break points (see
+#: :func:`layout_function`); closer states take the general layout.
+LAYOUT_CLEARANCE = 1e-6
 
-    ``interior_zero`` True/False builds the layout for states known to have / not to
-    have that sign change; None decides symbolically (both layouts' nodes are built).
+
+def _braking_geometry(theta_f, slip, radius, modulus):
+    """u = 1 + s (floored), theta_j, alpha_j and the theta_j layer extents (SX).
+
+    theta_j is the interior zero of g(theta) = u (theta_f - theta) - (sin theta_f -
+    sin theta) where it exists (see :func:`braking_has_interior_zero`), found by an
+    unrolled Newton iteration from theta = 0, monotone because g is concave.
+    alpha_j = r |dj/dtheta| / K at theta_j is the rate at which the shear function
+    saturates there; the layers extend GAMMA/alpha_j on each side (at most a quarter
+    of the distance to 0, resp. theta_f).
     """
     u = ca.fmax(1 + slip, st.BRAKING_FLOOR)
+    sin_f = ca.sin(theta_f)
+    theta = 0 * theta_f
+    for _ in range(NEWTON_ITERATIONS):
+        g = u * (theta_f - theta) - (sin_f - ca.sin(theta))
+        dg = ca.fmax(ca.cos(theta) - u, 1e-14)
+        theta = ca.fmin(ca.fmax(theta - g / dg, 0), theta_f)
+    alpha_j = ca.fmax(radius * (ca.cos(theta) - u) / (u * modulus), 1e-300)
+    ext_lo = ca.fmin(GAMMA / alpha_j, 0.25 * theta)
+    ext_hi = ca.fmin(GAMMA / alpha_j, 0.25 * (theta_f - theta))
+    return u, theta, alpha_j, ext_lo, ext_hi
+
+
+#: Layouts of the braking branch, by the code that :func:`layout_function` returns.
+BRAKING_LAYOUTS = ("root", "noroot", "root_left", "root_right")
+
+
+@cache
+def layout_function() -> ca.Function:
+    """``casadi.Function`` (h, s, r, b, soil) -> code of the braking layout for a state.
+
+    Codes index :data:`BRAKING_LAYOUTS`: 1 ("noroot") without an interior sign change
+    of j; 2 ("root_left") with theta_m left of the theta_j layers; 3 ("root_right")
+    with theta_m right of them; 0 ("root", the general layout that splits the layers
+    at theta_m) when theta_m is inside a layer or within :data:`LAYOUT_CLEARANCE`
+    theta_f of one. Meaningful for s < 0; ``b`` is unused.
+    """
+    h, s, r, b = (ca.SX.sym(x) for x in ("h", "s", "r", "b"))
+    p = ca.SX.sym("soil", len(SOIL_PARAMETERS))
+    theta_f = st.entry_angle(h, r)
+    theta_m = st.max_stress_angle(theta_f, s, p[6], p[7])
+    u, root, _, ext_lo, ext_hi = _braking_geometry(theta_f, s, r, p[5])
+    zero = ca.logic_and(u * theta_f - ca.sin(theta_f) < 0, ca.cos(theta_f) - u < 0)
+    gap = LAYOUT_CLEARANCE * theta_f
+    code = ca.if_else(zero, ca.if_else(theta_m < root - ext_lo - gap, 2,
+                                       ca.if_else(theta_m > root + ext_hi + gap, 3, 0)), 1)
+    return ca.Function("tracopt_braking_layout", [h, s, r, b, p], [code],
+                       ["h", "s", "r", "b", "soil"], ["layout"])
+
+
+def _braking(theta_f, theta_m, slip, radius, modulus, stresses, q, layout=None):
+    """Integrals for -1 <= s < 0: j may change sign at theta_j inside the contact.
+
+    ``layout`` "noroot", "root", "root_left" or "root_right" builds the break points for
+    states known to be of that kind (see :func:`layout_function`; "root" is the general
+    layout for any state with an interior zero); None decides symbolically between
+    "root" and "noroot" (both layouts' nodes are built).
+    """
+    u, root, alpha_j, ext_lo, ext_hi = _braking_geometry(theta_f, slip, radius, modulus)
 
     def shear(depth_front, sin_difference):
         g = st.braking_residual(depth_front, u - 1, sin_difference)
         return st.shear_function_braking(radius, g, u - 1, modulus)
 
-    root, exists = _braking_root(theta_f, u)
-    if interior_zero is not None:
-        exists = bool(interior_zero)
+    exists = ca.logic_and(u * theta_f - ca.sin(theta_f) < 0, ca.cos(theta_f) - u < 0)
+    if layout is not None:
+        exists = layout != "noroot"
     o_s, o_i = q.singular_order, q.interior_order
-    # saturation rates r |dj/dtheta| / K at theta_f and theta_j, with dj/dtheta = r g'/u
+    # saturation rate r |dj/dtheta| / K at theta_f, with dj/dtheta = r g'/u
     alpha_f = ca.fmax(radius * ca.fabs(ca.cos(theta_f) - u) / (u * modulus), 1e-300)
-    alpha_j = ca.fmax(radius * (ca.cos(root) - u) / (u * modulus), 1e-300)
     # Layers of width <= GAMMA/alpha on both sides of theta_j (when it exists) and
     # left of theta_f; theta_m is a break point wherever it falls.
     ext_f = ca.fmin(GAMMA / alpha_f, 0.25 * (theta_f - theta_m))
-    if interior_zero is False:  # the layout below with the theta_j layers left out
+    entry = ("layer", theta_f, 0, -1, 0, ext_f, alpha_f, "front", q.entry_layer, (o_s, o_i))
+    if layout == "noroot":  # the general layout with the theta_j layers left out
         lam_f = theta_f - ext_f
-        p_j = theta_m + 0.5 * (lam_f - theta_m)
+        entry = entry[:5] + (ext_f,) + entry[6:]
         intervals = [
             (0, theta_m, "rear", q.rear, theta_f - theta_m, (o_s, o_i)),
-            (theta_m, p_j, "front", q.front, theta_f - p_j, (o_i, o_i)),
-            (p_j, lam_f, "front", q.front, ext_f, (o_i, o_s)),
-            ("layer", theta_f, 0, -1, 0, ext_f, alpha_f, "front", q.entry_layer, (o_s, o_i)),
+            (theta_m, lam_f, "front", q.front, ext_f, (o_i, o_s)),
+            entry,
         ]
         return _integrate(intervals, lambda th, d, region: stresses(th, d, region, shear))
     ext_f = ca.if_else(exists, ca.fmin(ext_f, 0.5 * (theta_f - root)), ext_f)
     lam_f = theta_f - ext_f
-    ext_lo = ca.if_else(exists, ca.fmin(GAMMA / alpha_j, 0.25 * root), 0)
-    ext_hi = ca.if_else(exists, ca.fmin(GAMMA / alpha_j, 0.25 * (theta_f - root)), 0)
+    entry = entry[:5] + (ext_f,) + entry[6:]
+    layer = q.layer
+    if layout in ("root_left", "root_right"):
+        lo, hi = root - ext_lo, root + ext_hi
+        t_j = theta_f - root
+        side = "front" if layout == "root_left" else "rear"
+        layers = [("layer", root, t_j, -1, 0, ext_lo, alpha_j, side, layer, (o_i, o_i)),
+                  ("layer", root, t_j, +1, 0, ext_hi, alpha_j, side, layer, (o_i, o_i))]
+        if layout == "root_left":  # 0 < theta_m < lo < theta_j < hi < lam_f
+            intervals = [(0, theta_m, "rear", q.rear, theta_f - theta_m, (o_s, o_i)),
+                         (theta_m, lo, "front", q.front, theta_f - lo, (o_i, o_i)),
+                         *layers,
+                         (hi, lam_f, "front", q.front, ext_f, (o_i, o_s)), entry]
+        else:  # 0 < lo < theta_j < hi < theta_m < lam_f
+            intervals = [(0, lo, "rear", q.rear, theta_f - lo, (o_s, o_i)),
+                         *layers,
+                         (hi, theta_m, "rear", q.front, theta_f - theta_m, (o_i, o_i)),
+                         (theta_m, lam_f, "front", q.front, ext_f, (o_i, o_s)), entry]
+        return _integrate(intervals, lambda th, d, region: stresses(th, d, region, shear))
+    ext_lo = ca.if_else(exists, ext_lo, 0)
+    ext_hi = ca.if_else(exists, ext_hi, 0)
     # without an interior zero the theta_j layers collapse at a spare point
     p_j = ca.if_else(exists, root, theta_m + 0.5 * (lam_f - theta_m))
     lo, hi = p_j - ext_lo, p_j + ext_hi
@@ -315,7 +385,6 @@ def _braking(theta_f, theta_m, slip, radius, modulus, stresses, q, interior_zero
     xm_lo = ca.fmin(ca.fmax(p_j - theta_m, 0), ext_lo)  # theta_m inside the left layer
     xm_hi = ca.fmin(ca.fmax(theta_m - p_j, 0), ext_hi)  # ... or inside the right one
     t_j = theta_f - p_j
-    layer = q.layer
     intervals = [
         (0, a1, "rear", q.rear, theta_f - a1, (o_s, o_i)),
         (a1, lo, "mixed", q.front, theta_f - lo, (o_i, o_i)),
@@ -325,7 +394,7 @@ def _braking(theta_f, theta_m, slip, radius, modulus, stresses, q, interior_zero
         ("layer", p_j, t_j, +1, xm_hi, ext_hi, alpha_j, "mixed", layer, (o_i, o_i)),
         (hi, a2, "mixed", q.front, theta_f - a2, (o_i, o_i)),
         (a2, lam_f, "front", q.front, ext_f, (o_i, o_s)),
-        ("layer", theta_f, 0, -1, 0, ext_f, alpha_f, "front", q.entry_layer, (o_s, o_i)),
+        entry,
     ]
     return _integrate(intervals, lambda th, d, region: stresses(th, d, region, shear))
 
@@ -343,10 +412,11 @@ def force_function(mode: str = "general",
     p = ca.SX.sym("soil", len(SOIL_PARAMETERS))
     out = contact_forces(h, s, r, b, [p[i] for i in range(p.numel())], mode=mode,
                          quadrature=quadrature)
+    # common subexpressions (per-state factors rebuilt at every node) merged once
+    outputs = ca.cse([out["drawbar_pull"], out["vertical_force"], out["torque"],
+                      out["entry_angle"], out["max_stress_angle"]])
     return ca.Function(
-        f"tracopt_forces_{mode}", [h, s, r, b, p],
-        [out["drawbar_pull"], out["vertical_force"], out["torque"], out["entry_angle"],
-         out["max_stress_angle"]],
+        f"tracopt_forces_{mode}", [h, s, r, b, p], outputs,
         ["h", "s", "r", "b", "soil"], ["DP", "Fz", "T", "theta_f", "theta_m"])
 
 

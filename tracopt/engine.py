@@ -4,9 +4,12 @@ The SX functions of :mod:`tracopt.contact` are evaluated by SIMD kernels emitted
 their instruction lists (:mod:`tracopt._simd`, W states per instruction with glibc's
 vector math) where the machine supports it, else compiled to C (see
 :mod:`tracopt._compile`) and mapped over chunks of states with ``Function.map``.
-States with driving slip (s >= 0, and NaN) and braking slip (s < 0) go to the function
-built for that branch only, which halves the work against the general ``if_else`` function. Everything is
-broadcast: sinkage, slip, wheel dimensions and soil parameters may all be arrays.
+States with driving slip (s >= 0, and NaN) go to the function built for that branch
+only; braking states (s < 0) are sorted by :func:`tracopt.contact.layout_function` to the
+function whose break points are laid out for them (no sign change of j, theta_m left or
+right of the sign change, or the general layout), which saves the nodes of empty
+intervals. Everything is broadcast: sinkage, slip, wheel dimensions and soil parameters
+may all be arrays.
 """
 
 from __future__ import annotations
@@ -18,8 +21,13 @@ import numpy as np
 
 from . import _simd
 from ._compile import compiled
-from .contact import (DEFAULT_QUADRATURE, QuadratureOptions, braking_has_interior_zero,
-                      force_function)
+from .contact import (
+    BRAKING_LAYOUTS,
+    DEFAULT_QUADRATURE,
+    QuadratureOptions,
+    force_function,
+    layout_function,
+)
 from .soil import SOIL_PARAMETERS
 
 #: States per call of a mapped function.
@@ -87,8 +95,9 @@ def drawbar_pull_derivatives(mode: str = "general",
                        ["DP", "DP_h", "DP_s", "DP_hh", "DP_hs", "DP_ss"])
 
 
-#: kind -> (function factory, number of outputs)
+#: kind -> (function factory (mode, quadrature), number of outputs)
 _KINDS = {
+    "layout": (lambda mode, quadrature: layout_function(), 1),
     "forces": (force_function, 5),
     "load": (load_function, 2),
     "dp_derivatives": (drawbar_pull_derivatives, 6),
@@ -130,33 +139,42 @@ def evaluate(kind: str, sinkage, slip, radius, width, soil,
               else np.broadcast_to(soil, shape + (n_par,)).reshape(-1, n_par))
     n_out = _KINDS[kind][1]
     out = np.empty((n_out, total))
-    braking = cols[1] < 0  # NaN slip takes the driving branch and propagates
-    zero = np.zeros(total, dtype=bool)
-    if braking.any():
-        b = np.flatnonzero(braking)
-        zero[b] = braking_has_interior_zero(np.arccos(1 - cols[0][b] / cols[2][b]), cols[1][b])
-    for mode, mask in (("driving", ~braking), ("braking_root", zero),
-                       ("braking_noroot", braking & ~zero)):
-        idx = np.flatnonzero(mask)
-        if idx.size == 0:
-            continue
-        kern = _kernel(kind, mode, quadrature)
-        if kern is not None:
-            for start in range(0, idx.size, SIMD_CHUNK):
-                sel = idx[start:start + SIMD_CHUNK]
-                args = [c[0] if k else c[sel] for c, k in zip(cols, const)]
-                args += [params[0, j] if soil_const else params[sel, j]
-                         for j in range(params.shape[1])]
-                out[:, sel] = kern(args, sel.size)
-            continue
-        for start in range(0, idx.size, CHUNK):
-            sel = idx[start:start + CHUNK]
-            m = sel.size
-            chunk = _chunk_for(m)
-            fun = _mapped(kind, mode, quadrature, chunk)
-            pad = np.concatenate([sel, np.full(chunk - m, sel[0])]) if m < chunk else sel
-            args = [c[pad][None, :] for c in cols] + [params[pad].T]
-            res = fun(*args)
-            for k in range(n_out):
-                out[k, sel] = np.asarray(res[k]).ravel()[:m]
+    columns = (cols, const, params, soil_const)
+    braking = np.flatnonzero(cols[1] < 0)  # NaN slip takes the driving branch
+    layout = np.full(total, -1)
+    if braking.size:
+        codes = np.empty((1, total))
+        _run("layout", "braking", None, braking, columns, codes)
+        c = codes[0, braking]
+        layout[braking] = np.where(np.isfinite(c), c, 1)  # NaN states: any layout, NaN out
+    _run(kind, "driving", quadrature, np.flatnonzero(layout < 0), columns, out)
+    for code, name in enumerate(BRAKING_LAYOUTS):
+        _run(kind, f"braking_{name}", quadrature, np.flatnonzero(layout == code), columns, out)
     return [o.reshape(shape) for o in out]
+
+
+def _run(kind, mode, quadrature, idx, columns, out):
+    """Evaluate ``kind`` of ``mode`` at the states ``idx`` into the columns ``out[:, idx]``."""
+    if idx.size == 0:
+        return
+    cols, const, params, soil_const = columns
+    n_out = out.shape[0]
+    kern = _kernel(kind, mode, quadrature)
+    if kern is not None:
+        for start in range(0, idx.size, SIMD_CHUNK):
+            sel = idx[start:start + SIMD_CHUNK]
+            args = [c[0] if k else c[sel] for c, k in zip(cols, const)]
+            args += [params[0, j] if soil_const else params[sel, j]
+                     for j in range(params.shape[1])]
+            out[:, sel] = kern(args, sel.size)
+        return
+    for start in range(0, idx.size, CHUNK):
+        sel = idx[start:start + CHUNK]
+        m = sel.size
+        chunk = _chunk_for(m)
+        fun = _mapped(kind, mode, quadrature, chunk)
+        pad = np.concatenate([sel, np.full(chunk - m, sel[0])]) if m < chunk else sel
+        args = [c[pad][None, :] for c in cols] + [params[pad].T]
+        res = fun.call(args)  # a list, also for one output
+        for k in range(n_out):
+            out[k, sel] = np.asarray(res[k]).ravel()[:m]

@@ -26,6 +26,11 @@ import casadi as ca
 #: displacement is infinite and tau = -tau_max; the floor keeps every expression and
 #: its derivatives finite while changing the result by far less than 1e-12 (relative).
 BRAKING_FLOOR = 1e-12
+#: Exponent below which the Janosi–Hanamoto shear function is saturated: exp(-64) =
+#: 1.6e-28 is far below the rounding of 1 - exp(x), and clamping keeps exp() off the
+#: underflow path, which vector math libraries (glibc's libmvec) take in slow scalar
+#: code for the whole vector.
+SATURATED = -64.0
 
 
 def entry_angle(sinkage, radius):
@@ -67,7 +72,9 @@ def mapped_depth(theta, theta_f, theta_m, front, depth_front):
     depth_front : SX [rad]
         theta_f - theta, passed in because it is known without cancellation near theta_f.
     """
-    depth_rear = (theta / theta_m) * (theta_f - theta_m)
+    # theta ((theta_f - theta_m) / theta_m): the factor is common to all nodes of a state
+    # (merged by casadi.cse), so each node costs a product instead of a division
+    depth_rear = theta * ((theta_f - theta_m) / theta_m)
     if isinstance(front, bool):
         return depth_front if front else depth_rear
     return ca.if_else(front, depth_front, depth_rear)
@@ -145,13 +152,13 @@ def shear_function_driving(j, modulus):
     rounding error of ~1e-16 tau_max is far below the quadrature error; exp costs half
     as much as expm1 and this is evaluated at every node.
     """
-    return 1 - ca.exp(-j / modulus)
+    return 1 - ca.exp(ca.fmax(j * (-1 / modulus), SATURATED))
 
 
 def shear_function_braking(radius, g, slip, modulus):
     """Signed shear function sign(j)(1 - exp(-|j|/K)) with j = r g / (1 + s), s < 0."""
     u = ca.fmax(1 + slip, BRAKING_FLOOR)
-    return ca.sign(g) * (1 - ca.exp(-radius * ca.fabs(g) / (modulus * u)))
+    return ca.sign(g) * (1 - ca.exp(ca.fmax(ca.fabs(g) * (-radius / (modulus * u)), SATURATED)))
 
 
 def shear_strength(cohesion, sigma, friction_angle):
