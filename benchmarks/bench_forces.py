@@ -2,7 +2,9 @@
 
     python benchmarks/bench_forces.py [--states N]
 
-Prints states/s on one core (the compiled CasADi path is single-threaded) for
+Prints states/s on one core (the compiled CasADi path is single-threaded; times are
+the process's CPU time, time.process_time, so that other jobs sharing the machine
+slow the count less than wall time would; pass --wall for wall time) for
 driving, braking and mixed slips, load-balanced points/s, the same for the quad
 baseline, their ratios, and the accuracy of both against the independent reference
 of tests/reference.py on a sample. Not a test: timings are never asserted.
@@ -25,12 +27,15 @@ from reference import reference_forces
 import tracopt
 
 
+CLOCK = time.process_time
+
+
 def _rate(fn, n, repeat=3):
     best = np.inf
     for _ in range(repeat):
-        t = time.perf_counter()
+        t = CLOCK()
         fn()
-        best = min(best, time.perf_counter() - t)
+        best = min(best, CLOCK() - t)
     return n / best
 
 
@@ -39,7 +44,11 @@ def main():
     ap.add_argument("--states", type=int, default=200_000)
     ap.add_argument("--baseline-states", type=int, default=300)
     ap.add_argument("--accuracy-states", type=int, default=200)
+    ap.add_argument("--wall", action="store_true", help="time with wall clock instead of CPU time")
     args = ap.parse_args()
+    global CLOCK
+    if args.wall:
+        CLOCK = time.perf_counter
     wheel, soil = tracopt.Wheel(0.1, 0.1), tracopt.soils.get("dry-sand")
     p = (soil.n, soil.k_c, soil.k_phi, soil.cohesion, soil.friction_angle,
          soil.shear_deformation_modulus, soil.c1, soil.c2)

@@ -77,3 +77,27 @@ def test_constant_and_load_balance_models():
     np.testing.assert_array_equal(const.sinkage, [0.01, 0.01])
     lb = tracopt.LoadBalance(30.0).forces(WHEEL, soil, s)
     np.testing.assert_allclose(lb.vertical_force, 30.0, rtol=1e-11)
+
+
+@pytest.mark.parametrize("slip", [0.3, -0.5])
+def test_coarse_scan_bracket_that_does_not_hold_is_redone(monkeypatch, slip):
+    # The bracketing scan uses a cheap quadrature and trusts a grid point only beyond
+    # SCAN_MARGIN. With the margin set to 0 and a load between the coarse and the
+    # accurate Fz at a grid point, the coarse bracket excludes the root: the solver must
+    # notice (an end never confirmed by the accurate model) and redo the state.
+    import tracopt.sinkage as sk
+    from tracopt.contact import SCAN_QUADRATURE
+    from tracopt.engine import evaluate
+
+    soil = tracopt.soils.get("dry-sand")
+    r, b, p = WHEEL.radius, WHEEL.width, soil.parameter_vector()
+    h_grid = 0.25 * r  # a point of sk._GRID
+    assert np.any(np.isclose(sk._GRID, 0.25))
+    fz_acc = float(evaluate("forces", h_grid, slip, r, b, p)[1])
+    fz_coarse = float(evaluate("forces", h_grid, slip, r, b, p, SCAN_QUADRATURE)[1])
+    assert fz_coarse != fz_acc
+    load = 0.5 * (fz_acc + fz_coarse)
+    monkeypatch.setattr(sk, "SCAN_MARGIN", 0.0)
+    h = float(tracopt.sinkage_for_load(WHEEL, soil, load, slip))
+    ref = _reference_sinkage(soil, WHEEL, load, slip)
+    assert h == pytest.approx(ref, rel=1e-9)  # model accuracy, as above

@@ -85,6 +85,10 @@ BRAKING_QUADRATURES = {
     "root_right": QuadratureOptions(rear=20, front=20, layer=28, entry_layer=40),
 }
 DEFAULT_QUADRATURE = None
+#: Node counts of bracketing scans (limit surfaces, load balance): ~1e-5 relative,
+#: enough to locate a sign change; every result is then refined and checked with the
+#: accurate model.
+SCAN_QUADRATURE = QuadratureOptions(rear=8, front=8, layer=10, entry_layer=12)
 
 #: "braking_<layout>" builds the braking branch for states of one layout of
 #: :data:`BRAKING_LAYOUTS` (see :func:`layout_function`); the numeric engine sorts the

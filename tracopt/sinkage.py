@@ -23,7 +23,7 @@ import casadi as ca
 import numpy as np
 
 from . import _validation as v
-from .contact import contact_forces
+from .contact import SCAN_QUADRATURE, contact_forces
 from .engine import evaluate
 from .forces import ForceResult, check_slip, wheel_forces
 from .soil import Soil
@@ -36,6 +36,9 @@ MAX_SINKAGE_RATIO = 1.0 - 1e-9
 SINKAGE_RTOL = 1e-12
 #: Sinkage ratios of the bracketing scan (the smallest bracketed root is returned).
 _GRID = np.array([0.01, 0.08, 0.25, 0.5, 0.8, MAX_SINKAGE_RATIO])
+#: A point of the coarse scan (see :data:`tracopt.contact.SCAN_QUADRATURE`, ~1e-5
+#: relative) bounds the root only where its Fz differs from the load by more than this.
+SCAN_MARGIN = 0.02
 
 
 class LoadNotCarriedError(ValueError):
@@ -85,26 +88,67 @@ def sinkage_for_load(wheel: Wheel, soil: Soil, load, slip) -> np.ndarray:
     if not ok.any():
         return out.reshape(shape)
     wi, si = w[ok], s[ok]
-    # scan: Fz on a grid of h/r for each state (grid x states)
+    # coarse scan of Fz over _GRID (see _load_balance); the deepest point decides whether
+    # W is carried at all, with the accurate model wherever the coarse value is not clear
     hr = np.broadcast_to(_GRID[:, None], (_GRID.size, wi.size))
-    fz_grid = evaluate("forces", hr * r, si[None, :], r, b, p)[1]
-    carried = fz_grid[-1] >= wi
-    if not carried.all():
-        i = int(np.flatnonzero(~carried)[0])
-        raise LoadNotCarriedError(
-            f"load {wi[i]:g} N cannot be carried at slip {si[i]:g}: the wheel "
-            f"(r={r:g} m, b={b:g} m) on this soil carries at most {fz_grid[-1, i]:g} N "
-            f"below h/r = 1")
-    first = np.argmax(fz_grid >= wi[None, :], axis=0)  # first grid point carrying W
-    cols = np.arange(wi.size)
+    fz_grid = evaluate("forces", hr * r, si[None, :], r, b, p, SCAN_QUADRATURE)[1]
+    near = np.flatnonzero(~(fz_grid[-1] >= wi * (1 + SCAN_MARGIN)))
+    if near.size:
+        fz_max = evaluate("forces", MAX_SINKAGE_RATIO * r, si[near], r, b, p)[1]
+        bad = np.flatnonzero(~(fz_max >= wi[near]))
+        if bad.size:
+            i = near[bad[0]]
+            raise LoadNotCarriedError(
+                f"load {wi[i]:g} N cannot be carried at slip {si[i]:g}: the wheel "
+                f"(r={r:g} m, b={b:g} m) on this soil carries at most {fz_max[bad[0]]:g} N "
+                f"below h/r = 1")
+    h, unsure = _load_balance(wi, si, r, b, p, fz_grid, SCAN_QUADRATURE)
+    if unsure.any():  # a bracket of the coarse scan that did not hold: scan accurately
+        sub = np.flatnonzero(unsure)
+        fz_sub = evaluate("forces", hr[:, sub] * r, si[None, sub], r, b, p)[1]
+        h[sub] = _load_balance(wi[sub], si[sub], r, b, p, fz_sub, None)[0]
+    out[ok] = h
+    return out.reshape(shape)
+
+
+def _load_balance(wi, si, r, b, p, fz_grid, scan_quadrature):
+    """Safeguarded Newton for Fz(h, s) = W from a bracketing scan of Fz over :data:`_GRID`.
+
+    ``fz_grid`` (grid x states) is Fz on the grid, computed with ``scan_quadrature``
+    (None: the accurate model); its last row is known to carry W. With a cheaper scan
+    quadrature (~1e-5 relative), a grid point bounds the root only where its Fz differs
+    from W by more than :data:`SCAN_MARGIN` relative. Newton's method runs on the
+    accurate model with its exact dFz/dh. Returns the sinkage and the states whose
+    result is unsure: ended by
+    bracket collapse rather than a Newton step, with an end of the bracket never
+    confirmed by the accurate model (none when ``scan_quadrature`` is None).
+    """
+    m = wi.size
+    coarse = scan_quadrature is not None
+    margin = SCAN_MARGIN if coarse else 0.0
+    above = fz_grid >= wi * (1 + margin)
+    above[-1] = True
+    first = np.argmax(above, axis=0)  # first grid point surely carrying W
+    rows = np.arange(_GRID.size)[:, None]
+    n_below = ((fz_grid < wi * (1 - margin)) & (rows < first)).sum(axis=0)  # Fz rises with h
+    cols = np.arange(m)
     hi = _GRID[first] * r
-    lo = np.where(first > 0, _GRID[np.maximum(first - 1, 0)] * r, 0.0)
+    lo = np.where(n_below > 0, _GRID[np.maximum(n_below - 1, 0)] * r, 0.0)
     f_hi = fz_grid[first, cols] - wi
-    f_lo = np.where(first > 0, fz_grid[np.maximum(first - 1, 0), cols] - wi, -wi)
-    # start from the secant point of the bracket
-    h = lo - f_lo * (hi - lo) / (f_hi - f_lo)
-    active = np.ones(wi.size, dtype=bool)
-    prev = np.full(wi.size, np.inf)  # the previous step of each state
+    f_lo = np.where(n_below > 0, fz_grid[np.maximum(n_below - 1, 0), cols] - wi, -wi)
+    h = lo - f_lo * (hi - lo) / (f_hi - f_lo)  # the secant point of the bracket
+    h = np.where((h > lo) & (h < hi), h, 0.5 * (lo + hi))
+    sure = [(n_below == 0) | ~coarse, (first == _GRID.size - 1) | ~coarse]  # Fz(0) = 0
+    return _newton(wi, si, r, b, p, h, lo, hi, sure)
+
+
+def _newton(wi, si, r, b, p, h, lo, hi, sure):
+    """Newton's method on Fz(h, s) - W safeguarded by the brackets [lo, hi] (in place)."""
+    m = wi.size
+    sure_lo, sure_hi = sure
+    active = np.ones(m, dtype=bool)
+    unsure = np.zeros(m, dtype=bool)
+    prev = np.full(m, np.inf)  # the previous step of each state
     for _ in range(100):
         idx = np.flatnonzero(active)
         if idx.size == 0:
@@ -114,6 +158,8 @@ def sinkage_for_load(wheel: Wheel, soil: Soil, load, slip) -> np.ndarray:
         pos = res > 0
         hi[idx] = np.where(pos, h[idx], hi[idx])
         lo[idx] = np.where(pos, lo[idx], h[idx])
+        sure_hi[idx] |= pos
+        sure_lo[idx] |= ~pos
         with np.errstate(divide="ignore", invalid="ignore"):
             newton = h[idx] - res / dfz
         inside = (newton >= lo[idx]) & (newton <= hi[idx]) & np.isfinite(newton)
@@ -126,13 +172,14 @@ def sinkage_for_load(wheel: Wheel, soil: Soil, load, slip) -> np.ndarray:
         quadratic = inside & (step <= 1e-7 * new) & (prev[idx] <= 1e-3 * new)
         prev[idx] = step
         h[idx] = new
-        done = (step <= SINKAGE_RTOL * new) | (res == 0) | quadratic | (
-            hi[idx] - lo[idx] <= SINKAGE_RTOL * new)
+        converged = (inside & (step <= SINKAGE_RTOL * new)) | (res == 0) | quadratic
+        collapsed = (hi[idx] - lo[idx] <= SINKAGE_RTOL * new) | (step <= SINKAGE_RTOL * new)
+        done = converged | collapsed
+        unsure[idx] = done & ~converged & ~(sure_lo[idx] & sure_hi[idx])
         active[idx[done]] = False
     if active.any():  # pragma: no cover - safeguarded Newton always converges here
         raise RuntimeError("load-balance sinkage did not converge")
-    out[ok] = h
-    return out.reshape(shape)
+    return h, unsure
 
 
 def bekker_sinkage_guess(radius, width, soil_params, load):

@@ -21,7 +21,7 @@ import numpy as np
 from . import _validation as v
 from ._io import atomic_write_bytes, atomic_write_text
 from ._progress import Progress
-from .contact import QuadratureOptions
+from .contact import SCAN_QUADRATURE
 from .engine import evaluate
 from .limits import (
     MAX_RATIO,
@@ -216,9 +216,6 @@ def limit_surface(soil: Soil, radius, friction_angle=None, shear_deformation_mod
                         (lo, hi), timings, fallbacks)
 
 
-#: Node counts of the bracketing scan: ~1e-5 relative, enough to locate the sign
-#: change (every result is polished and certified with the accurate model).
-SCAN_QUADRATURE = QuadratureOptions(rear=8, front=8, layer=10, entry_layer=12)
 #: Sinkage ratios of the coarse scan of surfaces, refined by bisection.
 COARSE_RATIOS = np.array([0.002, 0.02, 0.06, 0.12, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9,
                           0.96, MAX_RATIO])
