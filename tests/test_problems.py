@@ -15,11 +15,13 @@ from tracopt.cli import main
 from tracopt.problems import (
     ForcesProblem,
     LimitProblem,
+    Problem,
     ProblemError,
     ReportProblem,
     SinkageProblem,
     SurfaceProblem,
     load_problem,
+    plugin_module,
     solve,
 )
 
@@ -68,8 +70,9 @@ def test_bundled_problem_files_exist():
 def test_bundled_problem_file_parses(path):
     problem = load_problem(path)  # parsing only: the big surface is not solved here
     assert problem.origin == str(path) and problem.title
-    assert isinstance(problem, (LimitProblem, SurfaceProblem, ForcesProblem, SinkageProblem,
-                                ReportProblem))
+    builtin = (LimitProblem, SurfaceProblem, ForcesProblem, SinkageProblem, ReportProblem)
+    plugin = plugin_module(problem.kind)
+    assert isinstance(problem, builtin) if plugin is None else isinstance(problem, Problem)
 
 
 def test_canonical_surface_is_the_issues_grid():
