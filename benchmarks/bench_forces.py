@@ -26,7 +26,6 @@ from reference import reference_forces
 
 import tracopt
 
-
 CLOCK = time.process_time
 
 
@@ -61,7 +60,7 @@ def main():
     print(f"tracopt {tracopt.__version__}, {n} states, dry sand, r = b = 0.1 m")
     rates = {}
     for name, s in slips.items():
-        rates[name] = _rate(lambda: tracopt.wheel_forces(wheel, soil, h, s), n)
+        rates[name] = _rate(lambda s=s: tracopt.wheel_forces(wheel, soil, h, s), n)
     m = min(n, 50_000)
     loads = rng.uniform(5, 150, m)
     tracopt.sinkage_for_load(wheel, soil, loads[:2], slips["mixed"][:2])
@@ -73,8 +72,8 @@ def main():
     base = {}
     for name in ("driving", "braking", "mixed"):
         s = slips[name][:nb]
-        base[name] = _rate(lambda: [quad_forces(wheel.radius, wheel.width, *p, hh, ss)
-                                    for hh, ss in zip(h[:nb], s)], nb, repeat=1)
+        base[name] = _rate(lambda s=s: [quad_forces(wheel.radius, wheel.width, *p, hh, ss)
+                                        for hh, ss in zip(h[:nb], s)], nb, repeat=1)
 
     print(f"{'slips':10s} {'tracopt states/s':>18s} {'quad states/s':>15s} {'ratio':>8s}")
     for name in ("driving", "braking", "mixed"):

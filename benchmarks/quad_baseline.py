@@ -33,7 +33,8 @@ def forces(r, b, n, k_c, k_phi, c, phi_deg, K, c1, c2, h, s):
 
     points = [tm]
     if -1 < s < 0:
-        g = lambda t: (1 + s) * (tf - t) - (math.sin(tf) - math.sin(t))
+        def g(t):
+            return (1 + s) * (tf - t) - (math.sin(tf) - math.sin(t))
         if g(0) < 0 and cf < 1 + s:
             points.append(optimize.brentq(g, 0, math.acos(1 + s)))
     edges = [0.0, *sorted(points), tf]

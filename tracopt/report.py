@@ -479,7 +479,7 @@ def write_report(out="report", progress: bool | None = None) -> dict:
         for key, fn in _FIGURES:
             figures.append(fn(D[key], out))
             bar.update(1)
-        for key, s in D["surfaces"].items():
+        for s in D["surfaces"].values():
             figures.append(rf.surface(s, out, _surface_name(s["soil"], s["axis"])))
             bar.update(1)
         timings["figures"] = time.perf_counter() - t0

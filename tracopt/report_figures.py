@@ -205,7 +205,8 @@ def fig09(d: dict, out: Path) -> str:
     r = np.asarray(d["radius"])
     K = np.asarray(d["shear_deformation_modulus"])
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.8), sharey=True)
-    fmt = lambda k: f"K = {k * 1e3:g} mm"
+    def fmt(k):
+        return f"K = {k * 1e3:g} mm"
     _limit_lines(axes[0], r, d, K, fmt, cm)
     axes[0].axvline(0.5, color="0.5", lw=0.8, ls=":")
     axes[0].set_xlabel("wheel radius r [m]")

@@ -260,7 +260,7 @@ class DesignNLP:
         if "tractive_limit" not in active:
             return best
         x0, moved = best["x"].copy(), False
-        for k, soil in enumerate(self.soils):
+        for k in range(len(self.soils)):
             if best["g"][nlp.constraint_index("tractive_limit", k)] < -ACTIVE_TOL:
                 continue  # the limit constraint does not bind on this soil
             lim = self._limit(best["x"], k)
