@@ -74,7 +74,56 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None,
                    help="output folder (default: [output] dir of the file)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    _add_fit(sub)
     return parser
+
+
+def _pairs(text: str) -> dict:
+    """'a=1,b=2' -> {'a': 1.0, 'b': 2.0}; 'a=1:2' -> {'a': (1.0, 2.0)}."""
+    out = {}
+    for item in (x.strip() for x in text.split(",") if x.strip()):
+        key, sep, value = item.partition("=")
+        try:
+            if not sep:
+                raise ValueError
+            nums = [float(v) for v in value.split(":")]
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected name=value[,name=value...] (bounds: "
+                                             f"name=lo:hi), got {item!r}") from None
+        out[key.strip()] = tuple(nums) if len(nums) > 1 else nums[0]
+    return out
+
+
+def _add_fit(sub) -> None:
+    p = sub.add_parser("fit", help="fit soil parameters to single-wheel test data "
+                       "(docs/estimation.md)")
+    p.add_argument("data", help="rig data CSV file (format in docs/estimation.md)")
+    p.add_argument("--radius", type=float, required=True, help="wheel radius r [m]")
+    p.add_argument("--width", type=float, required=True, help="wheel width b [m]")
+    p.add_argument("--fit", required=True, help="comma-separated parameters to fit, e.g. "
+                   "friction_angle,shear_deformation_modulus")
+    p.add_argument("--soil", default="dry-sand",
+                   help="soil for the start and the fixed parameters (default dry-sand)")
+    for key in _SOIL_OVERRIDES:
+        p.add_argument(f"--{key.replace('_', '-')}", dest=key, type=float, default=None,
+                       help=f"start (or fixed) value of {key}")
+    p.add_argument("--sinkage", default="measured",
+                   help="sinkage model: measured (default), load or slip-sinkage")
+    p.add_argument("--starts", type=int, default=8, help="multi-start count (8)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random starts (0)")
+    p.add_argument("--on-bad-row", default="error", help="error (default) or skip")
+    p.add_argument("--noise", type=_pairs, default=None,
+                   help="noise std per quantity, e.g. drawbar_pull=0.5,torque=0.05")
+    p.add_argument("--bounds", type=_pairs, default=None,
+                   help="bounds, e.g. friction_angle=20:45")
+    p.add_argument("--residuals", default=None,
+                   help="quantities compared with the data, e.g. drawbar_pull,torque,sinkage")
+    p.add_argument("--vehicle-loads", type=_floats, default=None,
+                   help="wheel loads [N] of a vehicle on the fitted soil: its steady slip")
+    p.add_argument("--resistance", type=float, default=0.0,
+                   help="external resistance of the vehicle [N] (0)")
+    p.add_argument("--out", default=None, help="write figures, CSV and summary here")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
 
 
 def _soil(args):
@@ -165,8 +214,31 @@ def _cmd_run(args) -> int:
     return 0
 
 
+def _cmd_fit(args) -> int:
+    from .estimation import problem as fit_problem  # casadi NLPs, matplotlib: on demand
+
+    bounds = args.bounds or {}
+    for key, value in bounds.items():
+        if not isinstance(value, tuple) or len(value) != 2:
+            raise ValueError(f"--bounds {key} must be lo:hi, got {value!r}")
+    overrides = {k: getattr(args, k) for k in _SOIL_OVERRIDES if getattr(args, k) is not None}
+    problem = fit_problem.cli_problem(
+        args.data, radius=args.radius, width=args.width,
+        parameters=[x.strip() for x in args.fit.split(",") if x.strip()], soil=args.soil,
+        overrides=overrides, sinkage=args.sinkage, starts=args.starts, seed=args.seed,
+        on_bad_row=args.on_bad_row, noise=args.noise, bounds=bounds,
+        residuals=[x.strip() for x in args.residuals.split(",")] if args.residuals else None,
+        vehicle_loads=args.vehicle_loads, resistance=args.resistance)
+    try:
+        text, summary = fit_problem.run(problem, args.out)
+    except OSError as exc:
+        raise ValueError(f"cannot write the results: {exc}") from None
+    print(json.dumps(summary, indent=2) if args.json else text)
+    return 0
+
+
 _COMMANDS = {"forces": _cmd_forces, "sinkage": _cmd_sinkage, "soils": _cmd_soils,
-             "report": _cmd_report, "run": _cmd_run}
+             "report": _cmd_report, "run": _cmd_run, "fit": _cmd_fit}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,191 @@
+"""Analysis of single-wheel tests (Sec. 5 of [1]): slip, DP, self-propelled point, averages.
+
+References
+----------
+.. [1] K. Nagaoka, N. Mizukami, T. Kubota, "Prediction of Tractive Limitations of a
+   Rigid Wheel on Loose Soil", 2012, Sec. 5, Eq. (3), Figs. 2 and 12.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .rigdata import RigData
+
+#: Quantities averaged by :func:`average_runs`.
+AVERAGED = ("drawbar_pull", "torque", "sinkage", "load")
+
+
+def slip_from_velocities(velocity, angular_velocity, radius):
+    """Slip from the axle velocity and the wheel angular velocity, Eq. (3) in [1].
+
+    Parameters
+    ----------
+    velocity : array_like [m/s]
+        Forward velocity v of the axle, >= 0.
+    angular_velocity : array_like [rad/s]
+        Angular velocity omega of the wheel, >= 0 (not both zero).
+    radius : float [m]
+        Wheel radius r.
+
+    Returns
+    -------
+    ndarray [-]
+        Driving (v <= r omega): s = 1 - v / (r omega), in [0, 1].
+        Braking (v > r omega): s = r omega / v - 1, in [-1, 0).
+
+    Raises
+    ------
+    ValueError
+        Negative velocities, both zero, or a radius <= 0.
+    """
+    v = np.asarray(velocity, dtype=float)
+    w = np.asarray(angular_velocity, dtype=float)
+    if not (np.isscalar(radius) or np.ndim(radius) == 0) or not float(radius) > 0:
+        raise ValueError(f"radius must be > 0 m, got {radius!r}")
+    if (v < 0).any() or (w < 0).any():
+        raise ValueError("velocity and angular_velocity must be >= 0 (Eq. 3 is stated for "
+                         f"forward motion), got min {v.min():g} m/s, {w.min():g} rad/s")
+    rw = float(radius) * w
+    if ((v == 0) & (rw == 0)).any():
+        raise ValueError("velocity and angular_velocity are both 0 in some element: "
+                         "slip undefined")
+    v, rw = np.broadcast_arrays(v, rw)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        driving = 1.0 - v / rw
+        braking = rw / v - 1.0
+    return np.where(v <= rw, driving, braking)
+
+
+def drawbar_pull_from_rail_force(rail_force):
+    """DP [N] from the guide rail's external force EF_g [N] in steady motion.
+
+    The rail holds the wheel against its own pull: in steady state DP - EF_g = 0 (Sec. 5,
+    Fig. 2 of [1]), so DP = EF_g, EF_g counted positive when the rail holds the wheel
+    back. Time samples out of steady state must be averaged or left out first.
+    """
+    return np.asarray(rail_force, dtype=float).copy()
+
+
+@dataclass(frozen=True)
+class SelfPropelledPoint:
+    """Slips at which DP crosses zero (EF_g = 0): the wheel propels itself, nothing more.
+
+    Attributes
+    ----------
+    slip : float or None
+        The crossing at the smallest slip >= the first data slip (None: no crossing).
+    crossings : tuple of float
+        All crossings, by linear interpolation between consecutive points in slip order.
+    found : bool
+    """
+
+    slip: float | None
+    crossings: tuple
+    found: bool
+
+
+def self_propelled_point(slip, drawbar_pull) -> SelfPropelledPoint:
+    """Where DP = 0 (EF_g = 0), by linear interpolation of DP(s) sorted by slip.
+
+    Parameters
+    ----------
+    slip, drawbar_pull : array_like
+        Averaged steady states (see :func:`average_runs`); NaN entries are ignored.
+    """
+    s = np.asarray(slip, dtype=float).ravel()
+    d = np.asarray(drawbar_pull, dtype=float).ravel()
+    if s.shape != d.shape:
+        raise ValueError(f"slip and drawbar_pull must have the same length, got {s.size} "
+                         f"and {d.size}")
+    ok = np.isfinite(s) & np.isfinite(d)
+    order = np.argsort(s[ok], kind="stable")
+    s, d = s[ok][order], d[ok][order]
+    out = [float(x) for x, y in zip(s, d) if y == 0.0]
+    for i in range(s.size - 1):
+        if d[i] * d[i + 1] < 0:
+            out.append(float(s[i] - d[i] * (s[i + 1] - s[i]) / (d[i + 1] - d[i])))
+    out = sorted(set(out))
+    return SelfPropelledPoint(out[0] if out else None, tuple(out), bool(out))
+
+
+@dataclass(frozen=True)
+class RunAverages:
+    """Steady states averaged over repeated runs, with their scatter.
+
+    Attributes
+    ----------
+    slip : ndarray [-]
+        Mean slip of each group, sorted.
+    mean, std, count : dict of name -> ndarray
+        For each of :data:`AVERAGED` present in the data: the group mean, the sample
+        standard deviation (ddof = 1; NaN for a single value) and the number of finite
+        values. ``slip_std`` is the scatter of the slip in the group.
+    slip_std : ndarray [-]
+    runs : ndarray of int
+        Number of steady states (rows, or runs of time samples) in each group.
+    """
+
+    slip: np.ndarray
+    slip_std: np.ndarray
+    mean: dict
+    std: dict
+    count: dict
+    runs: np.ndarray
+
+    def standard_error(self, name: str) -> np.ndarray:
+        """std / sqrt(count) of the group means of ``name``."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return self.std[name] / np.sqrt(self.count[name])
+
+
+def _stats(x):
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return np.nan, np.nan, 0
+    return float(x.mean()), float(x.std(ddof=1)) if x.size > 1 else np.nan, int(x.size)
+
+
+def average_runs(data: RigData, *, slip_tolerance: float = 0.005) -> RunAverages:
+    """Average repeated runs: the data's s–DP, s–T, s–h curves with their scatter.
+
+    Rows with the same ``run`` label are first averaged into one steady state (time
+    samples of a run). Steady states are then grouped by slip: sorted by slip, a new
+    group starts where the gap to the previous slip exceeds ``slip_tolerance``.
+
+    Parameters
+    ----------
+    data : RigData
+    slip_tolerance : float [-]
+        >= 0.
+
+    Returns
+    -------
+    RunAverages
+    """
+    if not isinstance(data, RigData):
+        raise ValueError(f"data must be a RigData, got {type(data).__name__}")
+    if not slip_tolerance >= 0:
+        raise ValueError(f"slip_tolerance must be >= 0, got {slip_tolerance!r}")
+    names = [k for k in AVERAGED if getattr(data, k) is not None]
+    cols = {"slip": data.slip, **{k: getattr(data, k) for k in names}}
+    if data.run is not None:  # one steady state per run
+        labels = list(dict.fromkeys(data.run))
+        idx = [np.array([r == lab for r in data.run]) for lab in labels]
+        cols = {k: np.array([_stats(v[m])[0] for m in idx]) for k, v in cols.items()}
+    order = np.argsort(cols["slip"], kind="stable")
+    s = cols["slip"][order]
+    starts = np.flatnonzero(np.r_[True, np.diff(s) > slip_tolerance])
+    groups = np.split(order, starts[1:])
+    slip = np.array([_stats(cols["slip"][g])[0] for g in groups])
+    slip_std = np.array([_stats(cols["slip"][g])[1] for g in groups])
+    mean, std, count = {}, {}, {}
+    for k in names:
+        st = [_stats(cols[k][g]) for g in groups]
+        mean[k] = np.array([x[0] for x in st])
+        std[k] = np.array([x[1] for x in st])
+        count[k] = np.array([x[2] for x in st])
+    return RunAverages(slip, slip_std, mean, std, count, np.array([g.size for g in groups]))
