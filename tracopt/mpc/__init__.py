@@ -1,0 +1,24 @@
+"""Slip-regulating model predictive control of a driven wheel on loose soil.
+
+Model -> OCP -> solvers -> simulation:
+
+* :mod:`~tracopt.mpc.dynamics`: the driven wheel / single-wheel rig (v, omega, h; torque);
+* :mod:`~tracopt.mpc.ocp`: the one multiple-shooting OCP shared by all controllers;
+* :mod:`~tracopt.mpc.nmpc` (IPOPT), :mod:`~tracopt.mpc.rti` (real-time iteration, OSQP
+  via qpsolvers), :mod:`~tracopt.mpc.codegen` (generated C code),
+  :mod:`~tracopt.mpc.baselines` (constant torque, PI slip control);
+* :mod:`~tracopt.mpc.simulate`: closed loop against a higher-fidelity plant;
+* :mod:`~tracopt.mpc.problem`: the ``mpc`` kind of ``tracopt run``.
+
+See docs/mpc.md.
+"""
+
+from .baselines import ConstantTorque, SlipPI
+from .dynamics import WheelDynamics
+from .nmpc import NMPC, StepResult
+from .ocp import OCPSettings
+from .rti import RTI
+from .simulate import ClosedLoopResult, Scenario, simulate, sinkage_limit
+
+__all__ = ["NMPC", "RTI", "ClosedLoopResult", "ConstantTorque", "OCPSettings", "Scenario",
+           "SlipPI", "StepResult", "WheelDynamics", "simulate", "sinkage_limit"]

@@ -1,0 +1,328 @@
+"""Dynamic model of a driven rigid wheel on loose soil: the single-wheel rig of [1].
+
+The rig of [1] (its Fig. 2) is a carriage on a guide rail that carries the wheel; the
+rail is free vertically, and horizontally it applies the external force EF_g. The same
+equations describe one wheel of a vehicle that carries its share of the mass and sees,
+as EF_g, what the other wheels resist. States x = (v, omega, h), input u = motor torque:
+
+    m dv/dt     = DP(h, s) - F_ext            (longitudinal, rail force F_ext = EF_g)
+    I domega/dt = u - T(h, s)                 (wheel spin; T the soil's resisting torque)
+    dh/dt       = (h_ss(s) - h) / tau_h       (sinkage relaxation)
+
+DP, T (and Fz) are the quasi-static forces of :func:`tracopt.contact.contact_forces`
+(Eqs. 1-8 of [1]): one definition of the physics, used symbolically for the prediction
+model and numerically (:func:`tracopt.wheel_forces`) for the plant.
+
+Sinkage. ``sinkage_model="slip"``: h_ss(s) = h0 + c3 max(s, 0), the slip–sinkage
+relation of Eq. (9) in [1] (after Yamakawa et al.); it is the mechanism by which a wheel
+that spins digs itself in. ``sinkage_model="load"``: the load-balance sinkage Fz(h, s)
+= W, as the relaxation dh/dt = (h / tau_h) (W - Fz(h, s)) / W, whose rest point is the
+sinkage of :func:`tracopt.sinkage_for_load`.
+
+Regularisations (documented, smooth, no NaN from any state a simulation reaches):
+
+* Slip (Eq. 3): s = (r omega - v) / M(|r omega|, |v|) with smooth absolute values
+  |a| ~ sqrt(a^2 + eps^2) and the smooth maximum
+  M(a, b) = (a + b + sqrt((a - b)^2 + eps^2)) / 2, which is >= max(a, b) and > 0
+  for a, b >= 0.
+  For r omega >= v >= 0 and r omega >> eps this is 1 - v / (r omega) (driving), for
+  v >= r omega >= 0 it is r omega / v - 1 (braking); at v = omega = 0 it is 0. The
+  result is clipped to [-1, 1] (reached only for omega < 0 or v < 0).
+* Stopping: a net force DP - F_ext < 0 decelerates the carriage but cannot drive it
+  backwards (the rail load and the soil resistance are reactions): it is scaled by
+  tanh(max(v, 0) / v_stop), so that v -> 0 without crossing zero: a stuck wheel stays.
+* Sinkage is clipped to [1e-4 r, 0.995 r] where the force model is evaluated.
+
+Parameter values (defaults of :class:`WheelDynamics`) and their sources: r = b = 0.1 m,
+the nominal wheel of [1]; m = 20 kg, a carriage with its wheel, or a quarter of an
+80 kg rover, of the size of the rigs of [1] and [3]; I = 0.5 kg m^2: a wheel (2 kg,
+m r^2 / 2 = 0.01) plus a motor rotor (5.5e-6 kg m^2) seen through a 1:300 gear
+(n^2 J = 0.49), of the order of planetary-rover drives [3] (it also keeps the wheel
+spin dynamics, |lambda| <= ~15 1/s, resolvable by one RK4 step of 0.1 s); h0 = 0.01 m, c3 = 0.07 m: of
+the order of the values of Fig. 8 in [1] (h0 = 0.005 m, c3 = 0.015 ... 0.045 m), chosen
+so that on lunar soil the rest sinkage passes the tractive limit (h/r = 0.565) near
+s = 0.66: a wheel that spins digs itself in (the stuck-risk scenario, docs/mpc.md); tau_h = 0.5 s, the
+time a wheel needs to travel about its contact length at 0.1 m/s (an assumption: [1]
+gives steady states only).
+
+References
+----------
+.. [1] K. Nagaoka, N. Mizukami, T. Kubota, "Prediction of Tractive Limitations of a
+   Rigid Wheel on Loose Soil", 2012, Eqs. (1)-(9), Fig. 2.
+.. [2] J. Y. Wong, *Theory of Ground Vehicles*, 4th ed., 2008, Ch. 2.
+.. [3] K. Iagnemma, S. Dubowsky, *Mobile Robots in Rough Terrain*, Springer, 2004.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cache
+
+import casadi as ca
+import numpy as np
+
+from .. import _validation as val
+from ..contact import QuadratureOptions, contact_forces
+from ..soil import SOIL_PARAMETERS, Soil
+from ..wheel import Wheel
+
+#: States of the model, in order.
+STATES = ("speed", "angular_speed", "sinkage")
+#: Quadrature of the PREDICTION model only (5/5/6 nodes, 930 SX instructions against
+#: 3831 of the default): DP within 0.033 N and T within 8e-4 (relative to its maximum)
+#: of the accurate default over h/r in [0.03, 0.6], s in [0, 0.8] (lunar soil,
+#: r = b = 0.1 m; measured against the default rule, docs/mpc.md). The plant always
+#: uses the accurate default.
+PREDICTION_QUADRATURE = QuadratureOptions(rear=5, front=5, entry_layer=6)
+#: Sinkage ratios outside which the force model is not evaluated (clip).
+SINKAGE_CLIP = (1e-4, 0.995)
+
+
+@dataclass(frozen=True)
+class WheelDynamics:
+    """Parameters of the driven-wheel model (see the module notes for their sources).
+
+    Parameters
+    ----------
+    wheel : Wheel
+        Radius r and width b [m].
+    mass : float [kg]
+        Translating mass m (carriage and wheel, or the wheel's share of a vehicle).
+    inertia : float [kg m^2]
+        Rotational inertia I of the wheel and drive about the axle.
+    sinkage_model : {"slip", "load"}
+        Rest sinkage: slip–sinkage h0 + c3 s (Eq. 9 in [1]) or load balance Fz = W.
+    zero_slip_sinkage : float [m]
+        h0 of Eq. (9).
+    slip_sinkage : float [m]
+        c3 of Eq. (9); h0 + c3 < r.
+    load : float [N]
+        Wheel load W (``sinkage_model="load"`` only).
+    sinkage_time : float [s]
+        Relaxation time tau_h of the sinkage.
+    speed_epsilon : float [m/s]
+        eps of the slip regularisation.
+    stop_speed : float [m/s]
+        v_stop of the stopping regularisation.
+    """
+
+    wheel: Wheel = field(default_factory=lambda: Wheel(0.1, 0.1))
+    mass: float = 20.0
+    inertia: float = 0.5
+    sinkage_model: str = "slip"
+    zero_slip_sinkage: float = 0.01
+    slip_sinkage: float = 0.07
+    load: float = 50.0
+    sinkage_time: float = 0.5
+    speed_epsilon: float = 1e-3
+    stop_speed: float = 0.01
+
+    def __post_init__(self):
+        if not isinstance(self.wheel, Wheel):
+            raise ValueError(  # noqa: TRY004 (the house rule: bad input is a ValueError)
+                f"wheel must be a tracopt.Wheel, got {type(self.wheel).__name__}")
+        for name, unit in (("mass", " kg"), ("inertia", " kg m^2"), ("load", " N"),
+                           ("sinkage_time", " s"), ("speed_epsilon", " m/s"),
+                           ("stop_speed", " m/s")):
+            object.__setattr__(self, name, val.positive(name, getattr(self, name), unit))
+        if self.sinkage_model not in ("slip", "load"):
+            raise ValueError(f"sinkage_model must be 'slip' or 'load', got {self.sinkage_model!r}")
+        h0 = val.positive("zero_slip_sinkage", self.zero_slip_sinkage, " m")
+        c3 = val.nonnegative("slip_sinkage", self.slip_sinkage, " m")
+        r = self.wheel.radius
+        if h0 + c3 >= SINKAGE_CLIP[1] * r:
+            raise ValueError(f"zero_slip_sinkage + slip_sinkage must be < {SINKAGE_CLIP[1]:g} r "
+                             f"= {SINKAGE_CLIP[1] * r:g} m, got {h0 + c3:g}")
+        object.__setattr__(self, "zero_slip_sinkage", h0)
+        object.__setattr__(self, "slip_sinkage", c3)
+
+    @property
+    def radius(self) -> float:
+        return self.wheel.radius
+
+
+def smooth_max(a, b, eps):
+    """(a + b + sqrt((a - b)^2 + eps^2)) / 2: >= max(a, b), > 0 for a, b >= 0."""
+    return 0.5 * (a + b + ca.sqrt((a - b) ** 2 + eps**2))
+
+
+def slip(speed, angular_speed, radius, eps):
+    """Regularised slip (Eq. 3 in [1]), clipped to [-1, 1]; SX or numbers.
+
+    s = (r omega - v) / M(r omega, v) with the smooth maximum :func:`smooth_max`:
+    equal to 1 - v/(r omega) for driving and r omega/v - 1 for braking, up to
+    O(eps^2 / max(r omega, v)^2), and 0 at v = omega = 0.
+    """
+    rw = radius * angular_speed
+    s = (rw - speed) / smooth_max(smooth_abs(rw, eps), smooth_abs(speed, eps), eps)
+    return ca.fmin(ca.fmax(s, -1.0), 1.0)
+
+
+def smooth_abs(a, eps):
+    """sqrt(a^2 + eps^2): a smooth |a| >= |a|, within eps^2 / (2 |a|) of it."""
+    return ca.sqrt(a * a + eps * eps)
+
+
+def rest_sinkage(dyn: WheelDynamics, s):
+    """Slip–sinkage h0 + c3 max(s, 0), Eq. (9) in [1] [m]."""
+    return dyn.zero_slip_sinkage + dyn.slip_sinkage * ca.fmax(s, 0.0)
+
+
+def rates(dyn: WheelDynamics, x, torque, external_force, forces):
+    """Time derivatives of x = (v, omega, h), given the contact forces.
+
+    Parameters
+    ----------
+    dyn : WheelDynamics
+    x : SX (3,)
+        State: speed v [m/s], angular speed omega [rad/s], sinkage h [m].
+    torque : SX [N m]
+        Motor torque u.
+    external_force : SX [N]
+        Rail force F_ext (a resistance for F_ext > 0).
+    forces : tuple of SX
+        (DP [N], T [N m], Fz [N]) at the state's sinkage and slip.
+
+    Returns
+    -------
+    SX (3,)
+        (dv/dt [m/s^2], domega/dt [rad/s^2], dh/dt [m/s]).
+    """
+    v, w, h = x[0], x[1], x[2]
+    dp, t, fz = forces
+    s = slip(v, w, dyn.radius, dyn.speed_epsilon)
+    net = dp - external_force
+    stop = ca.tanh(ca.fmax(v, 0.0) / dyn.stop_speed)
+    dv = ca.if_else(net >= 0, net, net * stop) / dyn.mass
+    dw = (torque - t) / dyn.inertia
+    if dyn.sinkage_model == "slip":
+        dh = (rest_sinkage(dyn, s) - h) / dyn.sinkage_time
+    else:
+        dh = h * (dyn.load - fz) / (dyn.load * dyn.sinkage_time)
+    return ca.vertcat(dv, dw, dh)
+
+
+def clipped_sinkage(dyn: WheelDynamics, h):
+    lo, hi = SINKAGE_CLIP
+    return ca.fmin(ca.fmax(h, lo * dyn.radius), hi * dyn.radius)
+
+
+def prediction_rates(dyn: WheelDynamics, x, torque, external_force, soil, *,
+                     quadrature: QuadratureOptions = PREDICTION_QUADRATURE):
+    """Symbolic model rates with the forces of :func:`tracopt.contact.contact_forces`.
+
+    The driving branch only (``mode="driving"``, valid for s >= 0, the range an MPC
+    with slip >= 0 constraints predicts; forces at negative slip are those at s = 0),
+    with the cheap :data:`PREDICTION_QUADRATURE`.
+    ``soil`` is a sequence of 8 SX in :data:`tracopt.soil.SOIL_PARAMETERS` order.
+    """
+    # the driving branch is evaluated at max(s, 0): it is not defined for s near -1
+    s = ca.fmax(slip(x[0], x[1], dyn.radius, dyn.speed_epsilon), 0.0)
+    h = clipped_sinkage(dyn, x[2])
+    out = contact_forces(h, s, dyn.radius, dyn.wheel.width, soil, mode="driving",
+                         quadrature=quadrature)
+    forces = (out["drawbar_pull"], out["torque"], out["vertical_force"])
+    return rates(dyn, x, torque, external_force, forces)
+
+
+@cache
+def prediction_function(dyn: WheelDynamics,
+                        quadrature: QuadratureOptions = PREDICTION_QUADRATURE) -> ca.Function:
+    """``casadi.Function`` (x[3], u, f_ext, soil[8]) -> xdot[3] of the prediction model."""
+    x = ca.SX.sym("x", 3)
+    u, f = ca.SX.sym("u"), ca.SX.sym("f_ext")
+    p = ca.SX.sym("soil", len(SOIL_PARAMETERS))
+    xdot = prediction_rates(dyn, x, u, f, [p[i] for i in range(p.numel())], quadrature=quadrature)
+    return ca.Function("tracopt_mpc_rates", [x, u, f, p], [xdot],
+                       ["x", "u", "f_ext", "soil"], ["xdot"])
+
+
+@cache
+def _plant_parts(dyn: WheelDynamics):
+    """SX functions x -> (slip, clipped h) and (x, u, f_ext, DP, T, Fz) -> xdot."""
+    x = ca.SX.sym("x", 3)
+    u, f = ca.SX.sym("u"), ca.SX.sym("f_ext")
+    dp, t, fz = ca.SX.sym("DP"), ca.SX.sym("T"), ca.SX.sym("Fz")
+    state = ca.Function("state", [x], [slip(x[0], x[1], dyn.radius, dyn.speed_epsilon),
+                                       clipped_sinkage(dyn, x[2])])
+    rhs = ca.Function("rhs", [x, u, f, dp, t, fz], [rates(dyn, x, u, f, (dp, t, fz))])
+    return state, rhs
+
+
+@cache
+def _plant_forces() -> tuple:
+    """Compiled accurate force functions: the driving branch and the general model."""
+    from .._compile import compiled
+    from ..contact import force_function
+
+    return compiled(force_function("driving")), compiled(force_function("general"))
+
+
+@cache
+def _plant_force_switch(dyn: WheelDynamics) -> ca.Function:
+    """MX function (h, s, soil) -> (DP, T, Fz): driving branch for s >= 0, else general.
+
+    A short-circuiting ``if_else`` on the function's own inputs, so that only one
+    compiled branch is evaluated per call.
+    """
+    drive, general = _plant_forces()
+    h, s = ca.MX.sym("h"), ca.MX.sym("s")
+    p = ca.MX.sym("soil", len(SOIL_PARAMETERS))
+    r, b = dyn.radius, dyn.wheel.width
+    out_d = drive(h, s, r, b, p)
+    out_g = general(h, s, r, b, p)
+    pick = ca.if_else(s >= 0, ca.vertcat(out_d[0], out_d[2], out_d[1]),
+                      ca.vertcat(out_g[0], out_g[2], out_g[1]), True)
+    return ca.Function("tracopt_mpc_plant_forces", [h, s, p], [pick])
+
+
+def plant_rates_mx(dyn: WheelDynamics, x, torque, external_force, soil):
+    """Plant rates as MX calls: the accurate default quadrature, driving or general model."""
+    state, rhs = _plant_parts(dyn)
+    s, h = state(x)
+    f = _plant_force_switch(dyn)(h, s, soil)
+    return rhs(x, torque, external_force, f[0], f[1], f[2])
+
+
+@cache
+def plant_step_function(dyn: WheelDynamics, dt: float, substeps: int) -> ca.Function:
+    """``casadi.Function`` (x[3], u, f_ext, soil[8]) -> x after ``dt`` [s] of the plant.
+
+    Classical RK4 with ``substeps`` steps on the accurate model (:func:`plant_rates_mx`);
+    the input is held constant over ``dt`` (zero-order hold).
+    """
+    x0 = ca.MX.sym("x", 3)
+    u, f = ca.MX.sym("u"), ca.MX.sym("f_ext")
+    p = ca.MX.sym("soil", len(SOIL_PARAMETERS))
+    step = dt / substeps
+    x = x0
+    for _ in range(substeps):
+        k1 = plant_rates_mx(dyn, x, u, f, p)
+        k2 = plant_rates_mx(dyn, x + 0.5 * step * k1, u, f, p)
+        k3 = plant_rates_mx(dyn, x + 0.5 * step * k2, u, f, p)
+        k4 = plant_rates_mx(dyn, x + step * k3, u, f, p)
+        x = x + step / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function("tracopt_mpc_plant", [x0, u, f, p], [x], ["x", "u", "f_ext", "soil"], ["xf"])
+
+
+def plant_rates(dyn: WheelDynamics, soil: Soil, x, torque: float, external_force: float):
+    """Numeric rates of the plant: the same equations, forces from :func:`tracopt.wheel_forces`.
+
+    The accurate default quadrature and the general (driving and braking) model.
+    Returns an ndarray (3,). (One state at a time; the closed loop uses
+    :func:`plant_step_function`, which evaluates the same model in one CasADi call.)
+    """
+    from ..forces import wheel_forces
+
+    state, rhs = _plant_parts(dyn)
+    s, h = (float(z) for z in state(np.asarray(x, float)))
+    res = wheel_forces(dyn.wheel, soil, h, s)
+    return np.asarray(rhs(x, torque, external_force, float(res.drawbar_pull),
+                          float(res.torque), float(res.vertical_force))).ravel()
+
+
+def state_slip(dyn: WheelDynamics, x) -> np.ndarray:
+    """Regularised slip of states ``x`` (array (k, 3)), by the SX definition of :func:`slip`."""
+    x = np.atleast_2d(np.asarray(x, float))
+    state = _plant_parts(dyn)[0].map(x.shape[0])
+    return np.asarray(state(x.T)[0]).ravel()

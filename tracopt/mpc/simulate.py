@@ -1,0 +1,248 @@
+"""Closed-loop simulation: a controller against a plant of higher fidelity.
+
+The plant (:func:`tracopt.mpc.dynamics.plant_step_function`) integrates the same
+equations as the prediction model with the accurate default quadrature, the general
+(driving and braking) force model, and ``plant_substeps`` RK4 steps per control
+interval (the prediction model: one RK4 step, the cheap quadrature). Optionally its
+soil differs from the controller's by a ``mismatch`` (parameter overrides), and the
+soil changes at given times (both plant and controller see the new soil at once when
+``informed``, else only the plant).
+
+Each step: measure x (exactly), ask the controller for u (timed with
+``time.perf_counter``), apply u for dt. A controller's failed solve is counted; the
+controller itself applies its documented fallback input (see
+:class:`tracopt.mpc.nmpc.StepResult`), the simulation never stops on it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cache
+
+import numpy as np
+
+from .. import _validation as val
+from ..limits import tractive_limit
+from ..soil import Soil
+from .dynamics import plant_step_function, rest_sinkage, state_slip
+from .ocp import OCPSettings
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A closed-loop run.
+
+    Parameters
+    ----------
+    soil : Soil
+        Soil at t = 0 (the controller's model soil).
+    duration : float [s]
+    speed_reference : float [m/s]
+    external_force : tuple of (time [s], force [N])
+        Piecewise-constant rail force F_ext from each time on; the first at t = 0.
+    soil_changes : tuple of (time [s], Soil)
+        Soil from that time on.
+    initial_speed : float [m/s]
+    initial_slip : float [-]
+        Sets omega0 = v0 / (r (1 - s0)); h0 is the rest sinkage at s0.
+    plant_substeps : int
+        RK4 steps of the plant per control interval.
+    mismatch : tuple of (parameter, value)
+        Soil parameters of the plant that differ from the controller's (applied to
+        every soil of the run).
+    informed : bool
+        Whether the controller learns of a soil change.
+    stuck_speed : float [m/s]
+        The run ends "stuck" if the final speed is below it.
+    """
+
+    soil: Soil
+    duration: float = 10.0
+    speed_reference: float = 0.1
+    external_force: tuple = ((0.0, 0.0),)
+    soil_changes: tuple = ()
+    initial_speed: float = 0.1
+    initial_slip: float = 0.1
+    plant_substeps: int = 20
+    mismatch: tuple = ()
+    informed: bool = True
+    stuck_speed: float = 0.01
+
+    def __post_init__(self):
+        if not isinstance(self.soil, Soil):
+            raise ValueError(  # noqa: TRY004 (the house rule: bad input is a ValueError)
+                f"soil must be a tracopt.Soil, got {type(self.soil).__name__}")
+        val.positive("duration", self.duration, " s")
+        val.nonnegative("speed_reference", self.speed_reference, " m/s")
+        val.nonnegative("initial_speed", self.initial_speed, " m/s")
+        val.open_interval("initial_slip", self.initial_slip, -1.0, 1.0)
+        if not self.external_force or self.external_force[0][0] != 0.0:
+            raise ValueError("external_force must start with a (0, force) entry, got "
+                             f"{self.external_force!r}")
+        for t, f in self.external_force:
+            val.nonnegative("external_force time", t, " s")
+            val.real("external_force", f)
+        for t, s in self.soil_changes:
+            val.nonnegative("soil change time", t, " s")
+            if not isinstance(s, Soil):
+                raise ValueError(  # noqa: TRY004
+                    f"soil_changes must hold tracopt.Soil, got {type(s).__name__}")
+        if isinstance(self.plant_substeps, bool) or not isinstance(self.plant_substeps, int) \
+                or self.plant_substeps < 1:
+            raise ValueError(f"plant_substeps must be an integer >= 1, got {self.plant_substeps!r}")
+
+    def force_at(self, t: float) -> float:
+        return float([f for s, f in self.external_force if s <= t + 1e-12][-1])
+
+    def soil_at(self, t: float) -> Soil:
+        soil = self.soil
+        for s, new in self.soil_changes:
+            if s <= t + 1e-12:
+                soil = new
+        return soil
+
+    def plant_soil(self, soil: Soil) -> Soil:
+        return soil.replace(**dict(self.mismatch)) if self.mismatch else soil
+
+
+@cache
+def sinkage_limit(wheel, soil: Soil) -> float:
+    """Tractive limit h/r over slips [0, 1] of this wheel and soil, computed once.
+
+    :func:`tracopt.tractive_limit` (over-interval definition); raises its
+    TractiveLimitError where no limit exists.
+    """
+    return float(tractive_limit(wheel, soil, slip=(0.0, 1.0)).sinkage_ratio)
+
+
+@dataclass(frozen=True)
+class ClosedLoopResult:
+    """Trajectories and metrics of one closed-loop run (arrays over the steps).
+
+    Attributes
+    ----------
+    controller : str
+    time : ndarray [s]
+        Step start times, plus the final time (states have one more entry than inputs).
+    speed, angular_speed, sinkage_ratio, slip : ndarray
+        v [m/s], omega [rad/s], h/r [-], s [-] at ``time``.
+    torque : ndarray [N m]
+        Input applied in each step.
+    limit, bound : ndarray [-]
+        Tractive limit h/r of the plant soil, and the controller's (1 - margin) limit.
+    external_force : ndarray [N]
+    solve_time : ndarray [s]
+        Per-step controller time.
+    failures : int
+        Failed solves (fallback applied).
+    statuses : tuple of str
+    """
+
+    controller: str
+    time: np.ndarray
+    speed: np.ndarray
+    angular_speed: np.ndarray
+    sinkage_ratio: np.ndarray
+    slip: np.ndarray
+    torque: np.ndarray
+    limit: np.ndarray
+    bound: np.ndarray
+    external_force: np.ndarray
+    solve_time: np.ndarray
+    failures: int
+    statuses: tuple = field(repr=False)
+    stuck_speed: float = 0.01
+
+    @property
+    def stuck(self) -> bool:
+        """v -> 0: the final speed is below ``stuck_speed``."""
+        return bool(self.speed[-1] < self.stuck_speed)
+
+    @property
+    def limit_violations(self) -> int:
+        """Steps whose final h/r exceeds the tractive limit of the plant's soil."""
+        return int(np.sum(self.sinkage_ratio[1:] > self.limit))
+
+    @property
+    def distance(self) -> float:
+        """Distance travelled [m] (trapezoidal rule on v)."""
+        return float(np.trapezoid(self.speed, self.time))
+
+    def metrics(self) -> dict:
+        """The JSON summary of ``tracopt run`` for this controller."""
+        ms = self.solve_time * 1e3
+        return {"stuck": self.stuck, "max_sinkage_ratio": float(self.sinkage_ratio.max()),
+                "sinkage_ratio_limit": float(self.limit.min()),
+                "limit_violations": self.limit_violations, "distance": self.distance,
+                "solve_time_ms": {"median": float(np.median(ms)), "max": float(ms.max())},
+                "failures": int(self.failures)}
+
+
+def initial_state(settings: OCPSettings, scenario: Scenario) -> np.ndarray:
+    dyn = settings.dynamics
+    v0, s0 = scenario.initial_speed, scenario.initial_slip
+    w0 = v0 / (dyn.radius * (1.0 - s0))
+    h0 = float(rest_sinkage(dyn, s0))
+    return np.array([v0, w0, h0])
+
+
+def simulate(controller, scenario: Scenario, *, progress=None) -> ClosedLoopResult:
+    """Run ``controller`` in closed loop on ``scenario``.
+
+    Parameters
+    ----------
+    controller
+        An object with ``settings`` (OCPSettings), ``name``, ``reset()`` and
+        ``step(x, u_prev, v_ref, f_ext, soil, bound) -> StepResult``.
+    scenario : Scenario
+    progress : callable, optional
+        Called with the fraction done after each step.
+
+    Returns
+    -------
+    ClosedLoopResult
+    """
+    st = controller.settings
+    dyn = st.dynamics
+    plant = plant_step_function(dyn, st.dt, scenario.plant_substeps)
+    n = round(scenario.duration / st.dt)
+    x = initial_state(st, scenario)
+    controller.reset()
+    xs = [x]
+    us, lims, bounds, forces, times, statuses = [], [], [], [], [], []
+    failures = 0
+    u = 0.0
+    # the initial torque: what holds the initial spin (T at the initial state)
+    from ..forces import wheel_forces
+
+    s0 = state_slip(dyn, [x])[0]
+    u = float(np.clip(wheel_forces(dyn.wheel, scenario.plant_soil(scenario.soil), x[2], s0).torque,
+                      st.torque_min, st.torque_max))
+    for k in range(n):
+        t = k * st.dt
+        true_soil = scenario.soil_at(t)
+        model_soil = true_soil if scenario.informed else scenario.soil
+        plant_soil = scenario.plant_soil(true_soil)
+        bound = (1.0 - st.margin) * sinkage_limit(dyn.wheel, model_soil)
+        f_ext = scenario.force_at(t)
+        res = controller.step(x, u, scenario.speed_reference, f_ext, model_soil, bound)
+        if not res.success:
+            failures += 1
+        u = float(res.torque)
+        x = np.asarray(plant(x, u, f_ext, plant_soil.parameter_vector())).ravel()
+        if not np.all(np.isfinite(x)):
+            raise RuntimeError(f"the plant state became non-finite at t = {t:g} s: {x}")
+        xs.append(x)
+        us.append(u)
+        lims.append(sinkage_limit(dyn.wheel, plant_soil))
+        bounds.append(bound)
+        forces.append(f_ext)
+        times.append(res.solve_time)
+        statuses.append(res.status)
+        if progress is not None:
+            progress((k + 1) / n)
+    X = np.array(xs)
+    return ClosedLoopResult(
+        controller.name, np.arange(n + 1) * st.dt, X[:, 0], X[:, 1], X[:, 2] / dyn.radius,
+        state_slip(dyn, X), np.array(us), np.array(lims), np.array(bounds), np.array(forces),
+        np.array(times), failures, tuple(statuses), scenario.stuck_speed)
