@@ -143,3 +143,36 @@ def test_simd_kernels_and_scalar_compiled_path_agree(monkeypatch):
     load_scalar = engine.evaluate("load", *args)
     for a, b in zip(default + load_default, scalar + load_scalar):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.max(np.abs(b)))
+
+
+@pytest.mark.parametrize("mode", ["general", "braking", "braking_root", "braking_noroot",
+                                  "braking_root_left", "braking_root_right", "driving"])
+def test_reverse_and_forward_derivatives_finite_in_every_mode(mode):
+    # IPOPT takes objective gradients in reverse mode: an if_else (or fmin/fmax) passes a
+    # zero weight to the unused branch, and 0 * inf = NaN, so the unused branch must have
+    # finite derivatives too. Every output, with respect to every input (h, s, r, b and
+    # the 8 soil parameters), at driving and braking states of both kinds.
+    f = force_function(mode)
+    x = ca.SX.sym("x", 12)
+    out = ca.vertcat(*f(x[0], x[1], x[2], x[3], x[4:])[:3])
+    fwd = ca.Function("fwd", [x], [ca.jtimes(out, x, ca.DM.ones(12))])
+    rev = ca.Function("rev", [x], [ca.jtimes(out, x, ca.DM.ones(3), True)])
+    grad = ca.Function("grad", [x], [ca.gradient(out[0], x)])
+    states = [(0.02, 0.3), (0.05, 0.9), (0.02, 0.0), (0.02, -0.3), (0.09, -0.5),
+              (0.06, -0.99), (0.001, -0.05)]
+    layout = layout_function()
+    tested = 0
+    for soil in (DRY, LUNAR):
+        for h, s in states + [(0.095, -0.9), (0.09, -0.2), (0.055, -0.2), (0.075, -0.3)]:
+            x0 = [h, s, 0.1, 0.1, *soil.parameter_vector()]
+            if mode == "driving" and s < 0 or mode == "braking" and s >= 0:
+                continue
+            if mode.startswith("braking_"):  # a layout: only the states it is built for
+                code = int(layout(h, s, 0.1, 0.1, soil.parameter_vector()))
+                if s >= 0 or BRAKING_LAYOUTS[code] != mode[len("braking_"):]:
+                    continue
+            tested += 1
+            for fn in (fwd, rev, grad):
+                val = np.asarray(fn(x0))
+                assert np.all(np.isfinite(val)), (mode, fn.name(), h, s, val.ravel())
+    assert tested > 0

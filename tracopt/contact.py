@@ -37,6 +37,12 @@ from .soil import SOIL_PARAMETERS
 #: Width of a boundary-layer interval in units of the saturation length 1/alpha:
 #: outside it the shear function differs from its limit by < exp(-GAMMA).
 GAMMA = 36.0
+#: Floor of the saturation rates alpha [1/rad]. Where a rate is below it, GAMMA/alpha
+#: exceeds every cap of a layer's width (at most theta_f / 2 < 0.8 rad) by far, so the
+#: layers are the same; the floor keeps 1/alpha and its derivative finite where a rate
+#: vanishes (no sign change of j, or u = cos theta_f), for the branch or layout that an
+#: ``if_else`` does not select: its derivatives are weighted by 0, and 0 * inf = NaN.
+ALPHA_FLOOR = 1e-6
 #: Unrolled Newton iterations for the braking sign change theta_j.
 NEWTON_ITERATIONS = 12
 
@@ -292,7 +298,7 @@ def _braking_geometry(theta_f, slip, radius, modulus):
         g = u * (theta_f - theta) - (sin_f - ca.sin(theta))
         dg = ca.fmax(ca.cos(theta) - u, 1e-14)
         theta = ca.fmin(ca.fmax(theta - g / dg, 0), theta_f)
-    alpha_j = ca.fmax(radius * (ca.cos(theta) - u) / (u * modulus), 1e-300)
+    alpha_j = ca.fmax(radius * (ca.cos(theta) - u) / (u * modulus), ALPHA_FLOOR)
     ext_lo = ca.fmin(GAMMA / alpha_j, 0.25 * theta)
     ext_hi = ca.fmin(GAMMA / alpha_j, 0.25 * (theta_f - theta))
     return u, theta, alpha_j, ext_lo, ext_hi
@@ -344,7 +350,7 @@ def _braking(theta_f, theta_m, slip, radius, modulus, stresses, q, layout=None):
         exists = layout != "noroot"
     o_s, o_i = q.singular_order, q.interior_order
     # saturation rate r |dj/dtheta| / K at theta_f, with dj/dtheta = r g'/u
-    alpha_f = ca.fmax(radius * ca.fabs(ca.cos(theta_f) - u) / (u * modulus), 1e-300)
+    alpha_f = ca.fmax(radius * ca.fabs(ca.cos(theta_f) - u) / (u * modulus), ALPHA_FLOOR)
     # Layers of width <= GAMMA/alpha on both sides of theta_j (when it exists) and
     # left of theta_f; theta_m is a break point wherever it falls.
     ext_f = ca.fmin(GAMMA / alpha_f, 0.25 * (theta_f - theta_m))
