@@ -2,12 +2,14 @@
 
 Each controller runs the stuck-risk closed loop (problems/mpc-stuck-risk.toml, the
 default OCPSettings) for ``--steps`` steps; the time of each step (time.perf_counter,
-around the controller's step only: linearisation/NLP, QP set-up and solve) is recorded.
-Printed: median and max per variant, and ratios against the PI baseline and NMPC/RTI,
-all measured in this process. Variants: PI, RTI with generated code, RTI with the
-uncompiled CasADi functions, NMPC (IPOPT, Gauss-Newton Hessian, generated code; the
-default tolerance 1e-6 and a relaxed 1e-4) and, with ``--exact``, NMPC with the exact
-Hessian (uncompiled SX).
+around the controller's step only: linearisation/NLP, QP set-up and solve) is recorded,
+the cold first step excluded. Printed: median and max per variant, the median solver
+iterations, ratios against the PI baseline and NMPC/RTI, all measured in this process,
+and the load average (the machine may be shared). Variants: PI, RTI with generated
+code, RTI with the uncompiled CasADi functions, NMPC (IPOPT, generated code) with the
+exact Hessian (default) and with the Gauss-Newton one, and, with ``--exact``, NMPC
+with the exact Hessian of CasADi's AD on the expanded SX graph (uncompiled).
+Issue 4's targets: median <= 10 ms (NMPC), <= 1 ms (RTI, generated code).
 
     python benchmarks/bench_mpc.py [--steps 40] [--exact]
 """
@@ -15,11 +17,31 @@ Hessian (uncompiled SX).
 from __future__ import annotations
 
 import argparse
+import os
 
 import numpy as np
 
 import tracopt
 from tracopt.mpc import NMPC, RTI, OCPSettings, Scenario, SlipPI, simulate
+
+TARGETS_MS = {"rti (generated C)": 1.0, "nmpc (exact H, C)": 10.0}
+
+
+class _Counting:
+    """A controller wrapper that records the solver iterations of each step."""
+
+    def __init__(self, controller):
+        self._c = controller
+        self.settings, self.name = controller.settings, controller.name
+        self.iterations = []
+
+    def reset(self):
+        self._c.reset()
+
+    def step(self, *args, **kwargs):
+        res = self._c.step(*args, **kwargs)
+        self.iterations.append(getattr(res, "iterations", 0))
+        return res
 
 
 def main():
@@ -31,26 +53,34 @@ def main():
     sc = Scenario(tracopt.soils.get("lunar"), duration=args.steps * st.dt,
                   external_force=((0.0, 3.0),), initial_slip=0.2)
     variants = {"pi": SlipPI(st, 0.4), "rti (generated C)": RTI(st),
-                "rti (casadi VM)": RTI(st, compiled=False), "nmpc (ipopt, GN, C)": NMPC(st),
-                "nmpc (tol 1e-4)": NMPC(st, ipopt_options={"tol": 1e-4,
-                                                           "acceptable_tol": 1e-3,
-                                                           "acceptable_iter": 2})}
+                "rti (casadi VM)": RTI(st, compiled=False),
+                "nmpc (exact H, C)": NMPC(st),
+                "nmpc (GN H, C)": NMPC(st, hessian="gauss-newton")}
     if args.exact:
-        variants["nmpc (ipopt, exact H)"] = NMPC(st, hessian="exact")
+        variants["nmpc (exact H, SX VM)"] = NMPC(st, hessian="exact-sx")
+    print("load average (1, 5, 15 min) before: %.2f %.2f %.2f" % os.getloadavg())
     times = {}
     for name, ctrl in variants.items():
-        run = simulate(ctrl, sc)
+        counted = _Counting(ctrl)
+        run = simulate(counted, sc)
         times[name] = run.solve_time[1:] * 1e3  # the first step starts cold
+        its = np.median(counted.iterations[1:]) if name != "pi" else 0
         print(f"{name:<24} median {np.median(times[name]):9.3f} ms   max "
-              f"{times[name].max():9.3f} ms   failures {run.failures}")
+              f"{times[name].max():9.3f} ms   iterations {its:5.0f}   failures {run.failures}")
+    print("load average (1, 5, 15 min) after:  %.2f %.2f %.2f" % os.getloadavg())
     pi = np.median(times["pi"])
     print("\nratios of medians (same run):")
     for name, t in times.items():
         print(f"  {name:<24} / pi   = {np.median(t) / pi:10.1f}")
     print(f"  nmpc / rti (generated) = "
-          f"{np.median(times['nmpc (ipopt, GN, C)']) / np.median(times['rti (generated C)']):.2f}")
+          f"{np.median(times['nmpc (exact H, C)']) / np.median(times['rti (generated C)']):.2f}")
     print(f"  rti VM / rti generated = "
           f"{np.median(times['rti (casadi VM)']) / np.median(times['rti (generated C)']):.2f}")
+    print("\nissue 4 targets (median):")
+    for name, target in TARGETS_MS.items():
+        med = np.median(times[name])
+        print(f"  {name:<24} {med:7.3f} ms  <= {target:g} ms: "
+              f"{'met' if med <= target else 'NOT met'}")
 
 
 if __name__ == "__main__":

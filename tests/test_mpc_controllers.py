@@ -38,7 +38,7 @@ def test_rti_converges_to_nmpc_at_fixed_state():
     for _ in range(3):
         ref = solver.step(*args, shift_guess=False)
     assert ref.success, ref.status
-    qp = rti.RTI(SETTINGS, osqp_options={"eps_abs": 1e-7, "eps_rel": 1e-7, "polish": True})
+    qp = rti.RTI(SETTINGS, osqp_options={"eps_abs": 1e-7, "eps_rel": 1e-7, "polishing": True})
     for _ in range(15):
         res = qp.step(*args, shift_guess=False)
         assert res.success, res.status

@@ -53,15 +53,21 @@ def _cpu_signature() -> str:
         return platform.machine() + platform.processor()
 
 
-def compiled(function: ca.Function, *, verbose: bool = False) -> ca.Function:
+def compiled(function: ca.Function, *, verbose: bool = False,
+             derivatives: tuple = ()) -> ca.Function:
     """Return a compiled equivalent of ``function``, or ``function`` itself as fallback.
 
     Parameters
     ----------
     function : casadi.Function
-        An SX function (its derivatives are not generated, only its evaluation).
+        An SX (or MX) function (its derivatives are not generated, only its
+        evaluation, unless listed in ``derivatives``).
     verbose : bool
         Print where the library was built.
+    derivatives : tuple of casadi.Function
+        Derivative functions of ``function`` under CasADi's names (e.g.
+        ``function.reverse(1)``, named ``adj1_<name>``), generated into the same
+        library: ``casadi.external`` then offers those derivatives.
     """
     if os.environ.get("TRACOPT_NO_COMPILE"):
         return function
@@ -74,6 +80,8 @@ def compiled(function: ca.Function, *, verbose: bool = False) -> ca.Function:
     with tempfile.TemporaryDirectory() as tmp:
         gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
         gen.add(function)
+        for extra in derivatives:
+            gen.add(extra)
         gen.generate(f"{tmp}{os.sep}")
         src = Path(tmp) / f"{name}.c"
         code = src.read_bytes()

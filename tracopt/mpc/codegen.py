@@ -1,17 +1,25 @@
-"""Generated C code for the real-time iteration: the OCP's functions and their Jacobians.
+"""Generated C code of the MPC: the OCP's functions and their derivatives.
 
-One ``casadi.Function`` ``linearisation(w, p) -> (R, dR/dw, g, dg/dw)`` of the OCP of
-:mod:`tracopt.mpc.ocp` (residuals R of the least-squares cost, constraints g, and their
-exact sparse Jacobians by CasADi's AD) is generated as C code, compiled with the system
-C compiler, loaded with ``casadi.external`` and cached on disk under a hash of the
-generated code (:func:`tracopt._compile.compiled`). The shooting intervals enter as a
-``map`` of one interval function and of its Jacobian, so the code stays small whatever
-the horizon. Where no compiler exists (or ``TRACOPT_NO_COMPILE=1``) the uncompiled
-CasADi function is used: same values, slower.
+The functions IPOPT and the real-time iteration evaluate are ``casadi.Function``
+objects generated as C code, compiled with the system C compiler, loaded with
+``casadi.external`` and cached on disk under a hash of the generated code
+(:func:`tracopt._compile.compiled`). Where no compiler exists (or
+``TRACOPT_NO_COMPILE=1``) the uncompiled CasADi functions are used: same values,
+slower.
 
-A second generated function, ``interval_jacobian(x, u, f_ext, soil) -> (x_next,
-dx_next/dx, dx_next/du)``, is the model function with its derivatives on its own; the
-tests compare it, and the linearisation, with the SX originals.
+The model enters through one interval function and its derivatives, mapped over the
+N stages (the code does not grow with N):
+
+* :func:`interval_jacobian_function` ``(x, u, f_ext, soil) -> (x_next, A, B)``, the
+  RK4 interval with its exact Jacobians by the chain rule through the RK4 stages;
+* :func:`interval_hessian_function`, the interval's Hessian weighted by multipliers.
+
+On top of them, SX functions of the model-free part of the OCP assemble
+:func:`qp_nonzeros_function` ``(w, p) -> (P, q, G, h, A, b)``, the RTI's whole QP in
+one call, and :func:`nlp_functions` (cost, constraints, gradient, Jacobian and
+Hessian of the Lagrangian for IPOPT). :func:`linearisation_function`
+``(w, p) -> (R, dR/dw, g, dg/dw)`` by CasADi's AD on the whole OCP, and
+:func:`qp_function`, are the references the tests compare with.
 """
 
 from __future__ import annotations
@@ -22,7 +30,18 @@ import casadi as ca
 import numpy as np
 
 from .._compile import compiled
-from .ocp import OCPSettings, discretise, interval_function
+from .dynamics import prediction_function
+from .ocp import (
+    NP,
+    NX,
+    OCPSettings,
+    constraints_and_residuals,
+    discretise,
+    interval_function,
+    layout,
+    linear_cost_weights,
+    stage_matrices,
+)
 
 
 @cache
@@ -65,6 +84,180 @@ def qp_function(settings: OCPSettings) -> ca.Function:
                        [P, q, A, b, G, h], ["w", "p"], ["P", "q", "A", "b", "G", "h"])
 
 
+def variable_scale(settings: OCPSettings) -> np.ndarray:
+    """D of the QP's scaled step d = D z: typical magnitudes of the entries of w.
+
+    Speed 0.1 m/s, angular speed 1 rad/s, sinkage 0.01 m, torque the largest change
+    per interval du_max dt, slacks 0.1: z is of order one, which lowers the number of
+    OSQP iterations (its Ruiz equilibration acts on the KKT matrix, not on the units):
+    in the stuck-risk closed loop 90 a step against 420 unscaled. (Slacks at 0.01
+    save a further 40 iterations there but leave OSQP at its iteration limit at the
+    soil change of mpc-soil-change, when the slacks become active.)
+    """
+    lay = layout(settings)
+    scale = np.ones(lay.n_w)
+    scale[lay.x[:, 0]] = 0.1
+    scale[lay.x[:, 1]] = 1.0
+    scale[lay.x[:, 2]] = 0.01
+    scale[lay.u] = settings.max_step
+    scale[lay.e.ravel()] = 0.1
+    return scale
+
+
+def _linearised(settings: OCPSettings):
+    """SX symbols (w, p, xf, Jx, Ju) and the exact (g, Jg, R, JR) at w built from them.
+
+    The gap rows' Jacobian is assembled from the interval Jacobians Jx = [A_0 ..],
+    Ju = [B_0 ..] (inputs), the rest by CasADi's AD on the cheap, model-free part of
+    the OCP (slip, torque rate, slacks): g(w) + Jg d is the OCP's linearisation.
+    """
+    n, lay = settings.horizon, layout(settings)
+    w, p = ca.SX.sym("w", lay.n_w), ca.SX.sym("p", NP)
+    xf, jx, ju = ca.SX.sym("xf", NX, n), ca.SX.sym("Jx", NX, NX * n), ca.SX.sym("Ju", NX, n)
+    c = ca.SX.sym("c", lay.n_w)  # the linearisation point (= w), for the Jacobian only
+    X, U, _ = stage_matrices(settings, w)
+    Xc, Uc, _ = stage_matrices(settings, c)
+    lin = ca.horzcat(*[xf[:, k] + ca.mtimes(jx[:, NX * k:NX * (k + 1)], X[:, k] - Xc[:, k])
+                       + ju[:, k] * (U[k] - Uc[k]) for k in range(n)])
+    g_lin, R = constraints_and_residuals(settings, w, p, lin)
+    g, _ = constraints_and_residuals(settings, w, p, xf)
+    Jg, JR = ca.jacobian(g_lin, w), ca.jacobian(R, w)
+    for e in (Jg, JR):  # c only enters through w - c, whose Jacobian is free of it
+        assert not ca.depends_on(e, c)
+    return (w, p, xf, jx, ju), (g, Jg, R, JR)
+
+
+def _mapped_intervals(settings: OCPSettings, w, p):
+    """MX (xf, Jx, Ju) at w: the interval Jacobian mapped over the N stages."""
+    n = settings.horizon
+    X, U, _ = stage_matrices(settings, w)
+    f_ext, soil = p[NX + 2], p[NX + 3:NP - 1]
+    return interval_jacobian_function(settings).map(n, "serial")(X[:, :n], U, f_ext, soil)
+
+
+@cache
+def qp_assembly_function(settings: OCPSettings) -> ca.Function:
+    """SX ``(w, p, xf, Jx, Ju) -> (P, q, G, h, A, b)``: the RTI's scaled QP from the intervals.
+
+    Given the interval ends xf = F(x_k, u_k) (3 x N) and their Jacobians Jx = [A_0 ..
+    A_{N-1}] (3 x 3N), Ju = [B_0 .. B_{N-1}] (3 x N) at w, the QP in the scaled step z,
+    d = D z (:func:`variable_scale`), of the Gauss–Newton model of the OCP:
+
+        minimise 1/2 z' P z + q' z,  G z <= h,  A z = b
+
+    P = D (2 JR' JR + delta I) D (upper triangle), q = D (2 JR' R + c); A, b the
+    linearised initial-state and gap equalities; G, h the linearised inequalities with
+    a finite bound (upper rows, lower rows negated), then the bounds of w (torque above
+    and below, slacks >= 0). Its sparsity is fixed: the RTI fills preallocated arrays.
+    The dynamics enter only through (xf, Jx, Ju), so this function is small (no model
+    evaluation) and the model's derivatives are the mapped interval Jacobian.
+    """
+    from .rti import REGULARISATION
+
+    lay, ocp = layout(settings), discretise(settings)
+    (w, p, xf, jx, ju), (g, Jg, R, JR) = _linearised(settings)
+    D = ca.diag(ca.DM(variable_scale(settings)))
+    P = ca.triu(ca.mtimes([D, 2 * ca.mtimes(JR.T, JR) + REGULARISATION * ca.DM.eye(lay.n_w), D]))
+    q = ca.mtimes(D, 2 * ca.mtimes(JR.T, R) + linear_cost_weights(settings))
+    eq = [int(i) for i in lay.eq]
+    ineq = np.arange(lay.eq.size, lay.n_g)
+    up = [int(i) for i in ineq[np.isfinite(ocp.ubg[ineq])]]
+    lo = [int(i) for i in ineq[np.isfinite(ocp.lbg[ineq])]]
+    Jgs = ca.mtimes(Jg, D)
+    ub_i = [int(i) for i in np.flatnonzero(np.isfinite(ocp.ubw))]
+    lb_i = [int(i) for i in np.flatnonzero(np.isfinite(ocp.lbw))]
+    eye = ca.DM.eye(lay.n_w)
+    G = ca.vertcat(Jgs[up, :], -Jgs[lo, :], eye[ub_i, :], -eye[lb_i, :])
+    dscale = variable_scale(settings)
+    h = ca.vertcat(ocp.ubg[up] - g[up], g[lo] - ocp.lbg[lo],
+                   (ocp.ubw[ub_i] - w[ub_i]) / dscale[ub_i],
+                   (w[lb_i] - ocp.lbw[lb_i]) / dscale[lb_i])
+    A, b = Jgs[eq, :], -g[eq]
+    outs = [P, q, G, h, A, b]
+    return ca.Function(f"tracopt_mpc_qpasm_{_tag(settings)}", [w, p, xf, jx, ju], outs,
+                       ["w", "p", "xf", "Jx", "Ju"], ["P", "q", "G", "h", "A", "b"])
+
+
+@cache
+def qp_nonzeros_function(settings: OCPSettings) -> ca.Function:
+    """The uncompiled ``(w, p) -> (P, q, G, h, A, b)`` of :func:`qp_assembly_function` at w.
+
+    One call for the whole horizon: the interval Jacobian (:func:`interval_jacobian_function`)
+    mapped over the N stages, then the SX assembly. Generated as one C file.
+    """
+    lay = layout(settings)
+    w, p = ca.MX.sym("w", lay.n_w), ca.MX.sym("p", NP)
+    outs = qp_assembly_function(settings)(w, p, *_mapped_intervals(settings, w, p))
+    return ca.Function(f"tracopt_mpc_qpnz_{_tag(settings)}", [w, p], outs,
+                       ["w", "p"], ["P", "q", "G", "h", "A", "b"])
+
+
+@cache
+def nlp_functions(settings: OCPSettings) -> dict:
+    """The uncompiled functions IPOPT evaluates in :mod:`tracopt.mpc.nmpc`.
+
+    ``f``: (x, p) -> f, the cost ||R||^2 + c'w (model-free: R has no interval);
+    ``g``: (x, p) -> g, the constraints (N interval evaluations);
+    ``grad_f``: (x, p) -> (f, grad f), grad f = 2 JR' R + c (R is model-free);
+    ``jac_g``: (x, p) -> (g, Jg), the gaps' Jacobian from the mapped interval Jacobian;
+    ``hess_lag``: (x, p, lam_f, lam_g) -> upper triangle of 2 lam_f JR' JR, the
+    Gauss–Newton Hessian of the Lagrangian (constraint curvature left out);
+    ``hess_exact``: same arguments, the exact Hessian of the Lagrangian
+    lam_f f + lam_g' g: the model-free part by CasADi's AD, plus for each gap row block
+    -mu_k' d²F/d(x_k, u_k)² (the interval's Hessian, :func:`interval_hessian_function`,
+    mapped over the stages, with mu_k the gap multipliers of stage k).
+    Each is generated as its own C file (:func:`generated`, ``which="nlp:<name>"``).
+    """
+    ocp, lay = discretise(settings), layout(settings)
+    cw = linear_cost_weights(settings)
+    w, p = ca.MX.sym("x", lay.n_w), ca.MX.sym("p", NP)
+    (ws, ps, xf, jx, ju), (g, Jg, _, _) = _linearised(settings)
+    jac = ca.Function(f"tracopt_mpc_jacasm_{_tag(settings)}", [ws, ps, xf, jx, ju], [g, Jg])
+    g1, Jg1 = jac(w, p, *_mapped_intervals(settings, w, p))
+    # R and JR do not depend on the intervals: an SX function of (w, p) alone
+    xs = ca.SX.zeros(NX, settings.horizon)
+    _, Rs = constraints_and_residuals(settings, ws, ps, xs)
+    JRs = ca.jacobian(Rs, ws)
+    lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", ocp.g.numel())
+    tag = _tag(settings)
+    # exact Hessian: free part (xf held constant) minus the intervals' curvature, entered
+    # as a quadratic form in (x_k, u_k) with the interval Hessians Hk as inputs
+    n = settings.horizon
+    hk = ca.SX.sym("Hk", NX + 1, (NX + 1) * n)
+    g_free, _ = constraints_and_residuals(settings, ws, ps, xf)
+    Xs, Us, _ = stage_matrices(settings, ws)
+    quad = 0
+    for k in range(n):
+        zk = ca.vertcat(Xs[:, k], Us[k])
+        quad += 0.5 * ca.bilin(hk[:, (NX + 1) * k:(NX + 1) * (k + 1)], zk, zk)
+    lag = lam_f * (ca.sumsqr(Rs) + ca.dot(cw, ws)) + ca.dot(lam_g, g_free)
+    hess_asm = ca.Function(f"tracopt_mpc_hessasm_{tag}", [ws, ps, lam_f, lam_g, xf, hk],
+                           [ca.triu(ca.hessian(lag, ws)[0] - ca.hessian(quad, ws)[0])])
+    wm, pm = ca.MX.sym("x", lay.n_w), ca.MX.sym("p", NP)
+    lfm, lgm = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ocp.g.numel())
+    Xm, Um, _ = stage_matrices(settings, wm)
+    mum = ca.reshape(lgm[NX:NX * (n + 1)], NX, n)
+    hkm = interval_hessian_function(settings).map(n, "serial")(
+        Xm[:, :n], Um, pm[NX + 2], pm[NX + 3:NP - 1], mum)
+    xf0 = ca.MX.zeros(NX, n)  # g_free is linear in xf: its Hessian does not depend on it
+    return {
+        "f": ca.Function(f"tracopt_mpc_f_{tag}", [ws, ps], [ca.sumsqr(Rs) + ca.dot(cw, ws)],
+                         ["x", "p"], ["f"]),
+        "g": ca.Function(f"tracopt_mpc_g_{tag}", [ocp.w, ocp.p], [ocp.g], ["x", "p"], ["g"]),
+        "grad_f": ca.Function(f"tracopt_mpc_gradf_{tag}", [ws, ps],
+                              [ca.sumsqr(Rs) + ca.dot(cw, ws), 2 * ca.mtimes(JRs.T, Rs) + cw],
+                              ["x", "p"], ["f", "grad_f_x"]),
+        "jac_g": ca.Function(f"tracopt_mpc_jacg_{tag}", [w, p], [g1, Jg1],
+                             ["x", "p"], ["g", "jac_g_x"]),
+        "hess_lag": ca.Function(f"tracopt_mpc_hess_{tag}", [ws, ps, lam_f, lam_g],
+                                [ca.triu(2 * lam_f * ca.mtimes(JRs.T, JRs))],
+                                ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
+        "hess_exact": ca.Function(f"tracopt_mpc_hessx_{tag}", [wm, pm, lfm, lgm],
+                                  [hess_asm(wm, pm, lfm, lgm, xf0, hkm)],
+                                  ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
+    }
+
+
 @cache
 def values_function(settings: OCPSettings) -> ca.Function:
     """The uncompiled ``(w, p) -> (R, g)``: residuals and constraints, no derivatives."""
@@ -75,13 +268,51 @@ def values_function(settings: OCPSettings) -> ca.Function:
 
 @cache
 def interval_jacobian_function(settings: OCPSettings) -> ca.Function:
-    """The uncompiled ``(x, u, f_ext, soil) -> (x_next, A, B)`` of one interval (SX)."""
-    f = interval_function(settings)
-    x, u, fe, soil = (ca.SX.sym(n, f.size1_in(i)) for i, n in enumerate(f.name_in()))
-    xn = f(x, u, fe, soil)
+    """The uncompiled ``(x, u, f_ext, soil) -> (x_next, A, B)`` of one interval (SX).
+
+    x_next is :func:`tracopt.mpc.ocp.interval_function`; A = dx_next/dx and B =
+    dx_next/du are its exact derivatives, propagated through the RK4 stages by the
+    chain rule (the RK4 scheme's own sensitivity equations) with the Jacobian of the
+    model rates at each stage: 25 % fewer instructions than CasADi's Jacobian of the
+    whole interval, same values to rounding (tested).
+    """
+    rates = prediction_function(settings.dynamics, settings.quadrature)
+    x, u = ca.SX.sym("x", NX), ca.SX.sym("u")
+    fe, soil = ca.SX.sym("f_ext"), ca.SX.sym("soil", rates.size1_in(3))
+    xs = ca.SX.sym("xs", NX)
+    k = rates(xs, u, fe, soil)
+    rates_jac = ca.Function("tracopt_mpc_rates_jac", [xs, u, fe, soil],
+                            [k, ca.jacobian(k, ca.vertcat(xs, u))])
+    du = ca.DM([[0, 0, 0, 1]])  # d u / d(x, u)
+
+    def stage(xx, dxx):
+        kk, jk = rates_jac(xx, u, fe, soil)
+        return kk, ca.mtimes(jk, ca.vertcat(dxx, du))
+
+    step = settings.dt / settings.substeps
+    xn, dxn = x, ca.horzcat(ca.DM.eye(NX), ca.DM.zeros(NX, 1))  # d(x, u)-sensitivity
+    for _ in range(settings.substeps):
+        k1, d1 = stage(xn, dxn)
+        k2, d2 = stage(xn + 0.5 * step * k1, dxn + 0.5 * step * d1)
+        k3, d3 = stage(xn + 0.5 * step * k2, dxn + 0.5 * step * d2)
+        k4, d4 = stage(xn + step * k3, dxn + step * d3)
+        xn = xn + step / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        dxn = dxn + step / 6 * (d1 + 2 * d2 + 2 * d3 + d4)
     return ca.Function(f"tracopt_mpc_intjac_{_tag(settings)}", [x, u, fe, soil],
-                       [xn, ca.jacobian(xn, x), ca.jacobian(xn, u)],
+                       [xn, dxn[:, :NX], dxn[:, NX]],
                        ["x", "u", "f_ext", "soil"], ["xf", "A", "B"])
+
+
+@cache
+def interval_hessian_function(settings: OCPSettings) -> ca.Function:
+    """SX ``(x, u, f_ext, soil, mu) -> d²(mu' F)/d(x, u)²`` (4 x 4) of one interval F."""
+    f = interval_function(settings)
+    x, u = ca.SX.sym("x", NX), ca.SX.sym("u")
+    fe, soil, mu = ca.SX.sym("f_ext"), ca.SX.sym("soil", f.size1_in(3)), ca.SX.sym("mu", NX)
+    z = ca.vertcat(x, u)
+    hess = ca.densify(ca.hessian(ca.dot(mu, f(x, u, fe, soil)), z)[0])
+    return ca.Function(f"tracopt_mpc_inthess_{_tag(settings)}", [x, u, fe, soil, mu], [hess],
+                       ["x", "u", "f_ext", "soil", "mu"], ["H"])
 
 
 def _tag(settings: OCPSettings) -> str:
@@ -93,10 +324,12 @@ def _tag(settings: OCPSettings) -> str:
 
 @cache
 def generated(settings: OCPSettings, which: str = "linearisation") -> ca.Function:
-    """Compiled (generated C) version of ``which`` in {"linearisation", "qp", "values", "interval"}.
+    """Compiled (generated C) version of one of the functions of this module.
 
-    Compiled once per machine and cached on disk; the SX/MX function is returned, with
-    a RuntimeWarning, where no C compiler is available.
+    ``which``: "linearisation", "qp", "qp-nonzeros", "values", "interval", or
+    "nlp:<name>" with <name> a key of :func:`nlp_functions` (f, g, grad_f, jac_g,
+    hess_lag, hess_exact). Compiled once per machine and cached on disk; the SX/MX
+    function is returned, with a RuntimeWarning, where no C compiler is available.
     """
     if which == "linearisation":
         return compiled(linearisation_function(settings))
@@ -106,5 +339,13 @@ def generated(settings: OCPSettings, which: str = "linearisation") -> ca.Functio
         return compiled(values_function(settings))
     if which == "interval":
         return compiled(interval_jacobian_function(settings))
-    raise ValueError("which must be 'linearisation', 'qp', 'values' or 'interval', "
+    if which.startswith("nlp:"):
+        fn = nlp_functions(settings)[which[4:]]
+        # IPOPT's interface builds a gradient of the NLP (nlp_grad, for the final
+        # multipliers): the reverse derivatives of f and g go into the same library
+        return compiled(fn, derivatives=(fn.reverse(1),) if which in ("nlp:f", "nlp:g") else ())
+    if which == "qp-nonzeros":
+        return compiled(qp_nonzeros_function(settings))
+    raise ValueError("which must be 'linearisation', 'qp', 'qp-nonzeros', 'values' or "
+                     "'interval', "
                      f"got {which!r}")

@@ -1,13 +1,16 @@
 """Nonlinear MPC: the OCP of :mod:`tracopt.mpc.ocp` solved by IPOPT at every step.
 
 The solver is built once per :class:`~tracopt.mpc.ocp.OCPSettings` (and iteration
-limit, Hessian choice, IPOPT options) and cached. By default IPOPT evaluates the
-generated, compiled functions of :mod:`tracopt.mpc.codegen` (one evaluation of
-residuals, constraints and their Jacobians per iterate, shared by f, g, their
-derivatives and the Gauss–Newton Hessian). Each step is warm-started with the previous
-solution shifted by one interval, primal *and* dual (``lam_x0``, ``lam_g0``), with
-IPOPT's ``warm_start_init_point: yes``, a small initial barrier parameter and small
-bound pushes (IPOPT options reference, "Warm Start").
+limit, Hessian choice, IPOPT options) and cached. IPOPT evaluates generated, compiled
+C functions of :mod:`tracopt.mpc.codegen` (:func:`~tracopt.mpc.codegen.nlp_functions`),
+all plain ``casadi.Function`` objects (no Python callback on IPOPT's path): the cost
+(model-free), the constraints, the cost gradient, the constraint Jacobian (the mapped
+interval Jacobian) and the Hessian of the Lagrangian, exact by default (the interval
+Hessians mapped over the stages: 2 IPOPT iterations a step in closed loop against 5
+with the Gauss–Newton one). Each step is warm-started with the previous solution
+shifted by one interval, primal *and* dual (``lam_x0``, ``lam_g0``), with IPOPT's
+``warm_start_init_point: yes``, a small initial barrier parameter and small bound
+pushes (IPOPT options reference, "Warm Start").
 
 A step whose IPOPT return status is not a success is a *failed solve*: it is counted,
 and the controller applies the documented fallback input (see :class:`StepResult`).
@@ -24,18 +27,28 @@ import numpy as np
 
 from .ocp import OCPSettings, discretise, initial_guess, layout, parameters, shift
 
+#: Hessians of the Lagrangian :func:`nlp_solver` offers.
+HESSIANS = ("exact", "gauss-newton", "exact-sx")
 #: IPOPT return statuses accepted as a solution.
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 #: IPOPT options of the controller (see the IPOPT options reference: warm starts need
 #: warm_start_init_point and the multipliers; the push options keep the warm point
-#: where it is instead of moving it into the interior).
+#: where it is instead of moving it into the interior; mu_init 1e-6 starts the barrier
+#: near where the warm point's complementarity is). tol 1e-4 (IPOPT's scaled KKT
+#: error; acceptable at 1e-3 for 2 iterations): with the exact Hessian (quadratic
+#: convergence) the stuck-risk closed loop's torques stay within 1e-4 N m of those at
+#: tol 1e-9 (speed within 1e-6 m/s; the same as at tol 1e-5), far below the prediction
+#: model's own error (DP within 0.03 N), in 2 iterations a step instead of 3. MUMPS' scaling and
+#: permutation (computed at every factorisation) off: same iterations, less time on
+#: this small, well-scaled KKT system (measured, benchmarks/bench_mpc.py).
 IPOPT_OPTIONS = {
-    "print_level": 0, "sb": "yes", "tol": 1e-6, "acceptable_tol": 1e-4,
-    "max_iter": 50, "linear_solver": "mumps", "mu_strategy": "monotone",
-    "warm_start_init_point": "yes", "warm_start_bound_push": 1e-8,
-    "warm_start_slack_bound_push": 1e-8, "warm_start_mult_bound_push": 1e-8,
-    "mu_init": 1e-4,
+    "print_level": 0, "sb": "yes", "tol": 1e-4, "acceptable_tol": 1e-3,
+    "acceptable_iter": 2, "max_iter": 50, "linear_solver": "mumps",
+    "mu_strategy": "monotone", "warm_start_init_point": "yes",
+    "warm_start_bound_push": 1e-8, "warm_start_slack_bound_push": 1e-8,
+    "warm_start_mult_bound_push": 1e-8, "mu_init": 1e-6,
+    "mumps_permuting_scaling": 0, "mumps_scaling": 0,
 }
 
 
@@ -69,18 +82,19 @@ class StepResult:
 
 
 @cache
-def nlp_solver(settings: OCPSettings, max_iter: int = 50, hessian: str = "gauss-newton",
+def nlp_solver(settings: OCPSettings, max_iter: int = 50, hessian: str = "exact",
                options: tuple = ()) -> ca.Function:
     """The cached IPOPT solver of the OCP (one per settings, iteration limit, Hessian, options).
 
     ``options`` is a tuple of (name, value) IPOPT options overriding :data:`IPOPT_OPTIONS`.
 
-    ``hessian="gauss-newton"`` (default): IPOPT is given the generated, compiled
-    functions of :mod:`tracopt.mpc.codegen` for the cost, the constraints, their
-    Jacobians, and the Gauss–Newton Hessian 2 lam_f JR' JR of the Lagrangian (the
-    constraints' curvature left out; same KKT points, see :mod:`tracopt.mpc.ocp`), via
-    nlpsol's ``grad_f``, ``jac_g`` and ``hess_lag`` options. ``hessian="exact"``: the
-    exact Hessian by CasADi's AD on the expanded SX graph, uncompiled (1.5 million
+    ``hessian="exact"`` (default) or ``"gauss-newton"``: IPOPT is given generated,
+    compiled functions of :mod:`tracopt.mpc.codegen` for the cost and the constraints
+    (the NLP), the cost gradient, the constraint Jacobian and the Hessian of the
+    Lagrangian via nlpsol's ``grad_f``, ``jac_g`` and ``hess_lag`` options: the exact
+    Hessian (``hess_exact``), or the Gauss–Newton one 2 lam_f JR' JR (constraint
+    curvature left out; same KKT points, linear convergence). ``hessian="exact-sx"``:
+    the exact Hessian by CasADi's AD on the expanded SX graph, uncompiled (1.5 million
     instructions at N = 20: a reference variant, too slow for real time).
     """
     from .codegen import generated
@@ -88,120 +102,21 @@ def nlp_solver(settings: OCPSettings, max_iter: int = 50, hessian: str = "gauss-
     ocp = discretise(settings)
     ipopt = {**IPOPT_OPTIONS, "max_iter": int(max_iter), **dict(options)}
     opts = {"print_time": False, "error_on_fail": False, "calc_lam_p": False, "ipopt": ipopt}
-    if hessian == "exact":
+    if hessian == "exact-sx":
         nlp = {"x": ocp.w, "p": ocp.p, "f": ocp.cost, "g": ocp.g}
         return ca.nlpsol("tracopt_mpc_nmpc_exact", "ipopt", nlp, {**opts, "expand": True})
-    if hessian != "gauss-newton":
-        raise ValueError(f"hessian must be 'gauss-newton' or 'exact', got {hessian!r}")
-    memo = _Memo(generated(settings))
-    values, lin = _Values(settings, memo), _Linearisation(memo)
+    if hessian not in HESSIANS:
+        raise ValueError(f"hessian must be one of {HESSIANS}, got {hessian!r}")
+    fns = {name: generated(settings, f"nlp:{name}")
+           for name in ("f", "g", "grad_f", "jac_g")}
+    fns["hess_lag"] = generated(settings, "nlp:hess_exact" if hessian == "exact"
+                                else "nlp:hess_lag")
     w, p = ca.MX.sym("w", ocp.w.numel()), ca.MX.sym("p", ocp.p.numel())
-    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ocp.g.numel())
-    mask = np.zeros(ocp.w.numel())
-    mask[ocp.layout.e.ravel()] = settings.slack_l1
-    R, g = values(w, p)
-    f = ca.sumsqr(R) + ca.dot(mask, w)
-    R1, JR, g1, Jg = lin(w, p)
-    grad_f = ca.Function("grad_f", [w, p], [ca.sumsqr(R1) + ca.dot(mask, w),
-                                            2 * ca.mtimes(JR.T, R1) + mask])
-    jac_g = ca.Function("jac_g", [w, p], [g1, Jg])
-    hess = ca.triu(2 * lam_f * ca.mtimes(JR.T, JR))
-    hess_lag = ca.Function("hess_lag", [w, p, lam_f, lam_g], [hess])
-    _KEEP.extend([values, lin])  # Callbacks must outlive the solver that calls them
-    nlp = {"x": w, "p": p, "f": f, "g": g}
+    # f and g as separate calls: IPOPT's nlp_f then never evaluates the model
+    nlp = {"x": w, "p": p, "f": fns["f"](w, p), "g": fns["g"](w, p)}
     return ca.nlpsol("tracopt_mpc_nmpc", "ipopt", nlp,
-                     {**opts, "grad_f": grad_f, "jac_g": jac_g, "hess_lag": hess_lag})
-
-
-_KEEP = []
-
-
-class _Memo:
-    """The compiled linearisation, evaluated once per distinct (w, p).
-
-    IPOPT asks for f and g at a trial point and then for the gradient, the Jacobian
-    and the Hessian at the accepted one: all come from one evaluation of the generated
-    ``(w, p) -> (R, JR, g, Jg)``.
-    """
-
-    def __init__(self, function: ca.Function):
-        self.function = function
-        self._key = None
-        self._out = None
-
-    def get(self, w, p):
-        key = (bytes(np.asarray(w).data), bytes(np.asarray(p).data))
-        if key != self._key:
-            self._out = self.function(w, p)
-            self._key = key
-        return self._out
-
-
-class _Linearisation(ca.Callback):
-    """(w, p) -> (R, JR, g, Jg) from the shared :class:`_Memo`."""
-
-    def __init__(self, memo: _Memo):
-        ca.Callback.__init__(self)
-        self._memo = memo
-        self.construct(f"tracopt_mpc_lin_cb_{id(self)}", {})
-
-    def get_n_in(self):
-        return 2
-
-    def get_n_out(self):
-        return 4
-
-    def get_sparsity_in(self, i):
-        return self._memo.function.sparsity_in(i)
-
-    def get_sparsity_out(self, i):
-        return self._memo.function.sparsity_out(i)
-
-    def eval(self, arg):
-        return list(self._memo.get(arg[0], arg[1]))
-
-
-class _Values(ca.Callback):
-    """(w, p) -> (R, g) from the shared :class:`_Memo`, with its Jacobian.
-
-    IPOPT's interface builds a gradient function of the NLP at initialisation; a
-    Callback with a Jacobian lets it do so on top of the generated functions (the
-    Jacobian with respect to p is not provided: ``calc_lam_p`` is off).
-    """
-
-    def __init__(self, settings: OCPSettings, memo: _Memo):
-        ca.Callback.__init__(self)
-        self._memo = memo
-        self._ocp = discretise(settings)
-        self.construct(f"tracopt_mpc_values_cb_{id(self)}", {})
-
-    def get_n_in(self):
-        return 2
-
-    def get_n_out(self):
-        return 2
-
-    def get_sparsity_in(self, i):
-        return ca.Sparsity.dense((self._ocp.w if i == 0 else self._ocp.p).numel(), 1)
-
-    def get_sparsity_out(self, i):
-        return ca.Sparsity.dense((self._ocp.residuals if i == 0 else self._ocp.g).numel(), 1)
-
-    def eval(self, arg):
-        out = self._memo.get(arg[0], arg[1])
-        return [out[0], out[2]]
-
-    def has_jacobian(self):
-        return True
-
-    def get_jacobian(self, name, inames, onames, opts):
-        w = ca.MX.sym("w", self._ocp.w.numel())
-        p = ca.MX.sym("p", self._ocp.p.numel())
-        outs = [ca.MX.sym(n, self.sparsity_out(i)) for i, n in enumerate(("R", "g"))]
-        _, JR, _, Jg = self._memo.function(w, p)
-        zr = ca.MX(JR.shape[0], p.numel())
-        zg = ca.MX(Jg.shape[0], p.numel())
-        return ca.Function(name, [w, p, *outs], [JR, zr, Jg, zg], inames, onames, opts)
+                     {**opts, "grad_f": fns["grad_f"], "jac_g": fns["jac_g"],
+                      "hess_lag": fns["hess_lag"]})
 
 
 def fallback_torque(settings: OCPSettings, plan, u_prev: float) -> float:
@@ -220,7 +135,7 @@ class NMPC:
     settings : OCPSettings
     max_iter : int
         IPOPT iteration limit per step (a step that reaches it is a failed solve).
-    hessian : {"gauss-newton", "exact"}
+    hessian : {"exact", "gauss-newton", "exact-sx"}
         See :func:`nlp_solver`.
     ipopt_options : dict, optional
         Overrides of :data:`IPOPT_OPTIONS` (e.g. a tighter ``tol``).
@@ -229,7 +144,7 @@ class NMPC:
     name = "nmpc"
 
     def __init__(self, settings: OCPSettings, *, max_iter: int = 50,
-                 hessian: str = "gauss-newton", ipopt_options: dict | None = None):
+                 hessian: str = "exact", ipopt_options: dict | None = None):
         self.settings = settings
         self.solver = nlp_solver(settings, max_iter, hessian,
                                  tuple(sorted((ipopt_options or {}).items())))
@@ -299,14 +214,25 @@ class NMPC:
                           w if ok else (self._plan_ok if self._plan_ok is not None else w))
 
 
-def _shift_multipliers(settings: OCPSettings, lam_g: np.ndarray) -> np.ndarray:
-    """Shift the constraint multipliers stage-wise (layout of :func:`discretise`)."""
+@cache
+def _multiplier_shift_index(settings: OCPSettings) -> np.ndarray:
+    """Index array i with ``lam_g[i]`` the multipliers shifted stage-wise (last repeated).
+
+    Layout of :func:`tracopt.mpc.ocp.discretise`: x_0 rows, N gap blocks of 3 rows,
+    then four blocks of N rows (sinkage, slip max, slip min, torque rate).
+    """
     n, nx = settings.horizon, 3
-    out = lam_g.copy()
-    gaps = out[nx:nx * (n + 1)].reshape(n, nx)
+    idx = np.arange(nx * (n + 1) + 4 * n)
+    gaps = idx[nx:nx * (n + 1)].reshape(n, nx)
     gaps[:-1] = gaps[1:].copy()
     base = nx * (n + 1)
-    for block in range(4):  # sinkage, slip max, slip min, rate: n rows each
-        seg = out[base + block * n: base + (block + 1) * n]
+    for block in range(4):
+        seg = idx[base + block * n: base + (block + 1) * n]
         seg[:-1] = seg[1:].copy()
-    return out
+    idx.setflags(write=False)
+    return idx
+
+
+def _shift_multipliers(settings: OCPSettings, lam_g: np.ndarray) -> np.ndarray:
+    """Shift the constraint multipliers stage-wise (layout of :func:`discretise`)."""
+    return lam_g[_multiplier_shift_index(settings)]

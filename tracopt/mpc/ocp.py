@@ -155,6 +155,7 @@ class Layout:
     n_g: int
 
 
+@cache
 def layout(settings: OCPSettings) -> Layout:
     n = settings.horizon
     stage = NX + NU
@@ -203,44 +204,71 @@ class Discretised:
         return ca.sumsqr(self.residuals) + self.linear
 
 
-@cache
-def discretise(settings: OCPSettings) -> Discretised:
-    """Build the multiple-shooting OCP of the module notes for ``settings``."""
+def stage_matrices(settings: OCPSettings, w):
+    """States X (3 x (N+1)), torques U (1 x N) and slacks E (2 x N) of w (SX or MX)."""
     n, lay = settings.horizon, layout(settings)
-    dyn = settings.dynamics
-    w = ca.MX.sym("w", lay.n_w)
-    p = ca.MX.sym("p", NP)
-    x_meas, u_prev, v_ref, f_ext = p[0:NX], p[NX], p[NX + 1], p[NX + 2]
-    soil = p[NX + 3:NX + 3 + len(SOIL_PARAMETERS)]
+    X = ca.horzcat(*[w[int(lay.x[k, 0]):int(lay.x[k, 0]) + NX] for k in range(n + 1)])
+    U = ca.horzcat(*[w[int(i)] for i in lay.u])
+    E = ca.reshape(w[int(lay.e[0, 0]):], NE, n)
+    return X, U, E
+
+
+def constraints_and_residuals(settings: OCPSettings, w, p, x_next):
+    """Constraints g and residuals R of the OCP, given the interval ends (SX or MX).
+
+    ``x_next`` (3 x N) is F(x_k, u_k), k = 0..N-1: the integrator's values in
+    :func:`discretise`, a linearisation of them in the generated QP of
+    :mod:`tracopt.mpc.codegen`. The one definition of the OCP's g and R.
+    """
+    n, dyn = settings.horizon, settings.dynamics
+    x_meas, u_prev, v_ref = p[0:NX], p[NX], p[NX + 1]
     bound = p[NP - 1]
-    X = ca.horzcat(*[w[lay.x[k, 0]:lay.x[k, 0] + NX] for k in range(n + 1)])  # 3 x (N+1)
-    U = ca.horzcat(*[w[int(i)] for i in lay.u])                               # 1 x N
-    E = ca.reshape(w[int(lay.e[0, 0]):], NE, n)                               # 2 x N
-    step = interval_function(settings).map(n, "serial")
-    X_next = step(X[:, :n], U, f_ext, soil)
+    X, U, E = stage_matrices(settings, w)
     V, W_, H = X[0, 1:], X[1, 1:], X[2, 1:]
     S = slip(V, W_, dyn.radius, dyn.speed_epsilon)
     du = U - ca.horzcat(u_prev, U[:, :n - 1])
     g = ca.vertcat(
         X[:, 0] - x_meas,
-        ca.vec(X[:, 1:] - X_next),
+        ca.vec(X[:, 1:] - x_next),
         ca.vec(H / dyn.radius - E[0, :] - bound),     # <= 0
         ca.vec(S - E[1, :] - settings.slip_max),      # <= 0
         ca.vec(S + E[1, :] - settings.slip_min),      # >= 0
         ca.vec(du),                                   # in [-du_max dt, du_max dt]
     )
-    inf = np.inf
-    lbg = np.concatenate([np.zeros(NX * (n + 1)), np.full(2 * n, -inf), np.zeros(n),
-                          np.full(n, -settings.max_step)])
-    ubg = np.concatenate([np.zeros(NX * (n + 1)), np.zeros(2 * n), np.full(n, inf),
-                          np.full(n, settings.max_step)])
     residuals = ca.vertcat(
         np.sqrt(settings.speed_weight) * ca.vec(V - v_ref),
         np.sqrt(settings.slip_weight) * ca.vec(S),
         np.sqrt(settings.rate_weight) / settings.max_step * ca.vec(du),
         np.sqrt(settings.slack_l2) * ca.vec(E),
     )
-    linear = settings.slack_l1 * ca.sum1(ca.vec(E))
+    return g, residuals
+
+
+def linear_cost_weights(settings: OCPSettings) -> np.ndarray:
+    """c of the linear cost term c'w = rho_1 sum(e)."""
+    lay = layout(settings)
+    c = np.zeros(lay.n_w)
+    c[lay.e.ravel()] = settings.slack_l1
+    return c
+
+
+@cache
+def discretise(settings: OCPSettings) -> Discretised:
+    """Build the multiple-shooting OCP of the module notes for ``settings``."""
+    n, lay = settings.horizon, layout(settings)
+    w = ca.MX.sym("w", lay.n_w)
+    p = ca.MX.sym("p", NP)
+    f_ext = p[NX + 2]
+    soil = p[NX + 3:NX + 3 + len(SOIL_PARAMETERS)]
+    X, U, _ = stage_matrices(settings, w)
+    step = interval_function(settings).map(n, "serial")
+    g, residuals = constraints_and_residuals(settings, w, p, step(X[:, :n], U, f_ext, soil))
+    inf = np.inf
+    lbg = np.concatenate([np.zeros(NX * (n + 1)), np.full(2 * n, -inf), np.zeros(n),
+                          np.full(n, -settings.max_step)])
+    ubg = np.concatenate([np.zeros(NX * (n + 1)), np.zeros(2 * n), np.full(n, inf),
+                          np.full(n, settings.max_step)])
+    linear = ca.dot(linear_cost_weights(settings), w)
     lbw = np.full(lay.n_w, -inf)
     ubw = np.full(lay.n_w, inf)
     lbw[lay.u], ubw[lay.u] = settings.torque_min, settings.torque_max
@@ -257,11 +285,18 @@ def initial_guess(settings: OCPSettings, x, u) -> np.ndarray:
     return w
 
 
-def shift(settings: OCPSettings, w: np.ndarray) -> np.ndarray:
-    """Shift a solution one interval forward (the last stage repeated)."""
+@cache
+def shift_index(settings: OCPSettings) -> np.ndarray:
+    """Index array i with ``w[i]`` = w shifted one interval forward (last stage repeated)."""
     lay = layout(settings)
-    out = w.copy()
-    out[lay.x[:-1]] = w[lay.x[1:]]
-    out[lay.u[:-1]] = w[lay.u[1:]]
-    out[lay.e[:-1]] = w[lay.e[1:]]
-    return out
+    idx = np.arange(lay.n_w)
+    idx[lay.x[:-1]] = lay.x[1:]
+    idx[lay.u[:-1]] = lay.u[1:]
+    idx[lay.e[:-1]] = lay.e[1:]
+    idx.setflags(write=False)
+    return idx
+
+
+def shift(settings: OCPSettings, w: np.ndarray) -> np.ndarray:
+    """Shift a solution one interval forward (the last stage repeated); a new array."""
+    return w[shift_index(settings)]
