@@ -6,10 +6,13 @@ around the controller's step only: linearisation/NLP, QP set-up and solve) is re
 the cold first step excluded. Printed: median and max per variant, the median solver
 iterations, ratios against the PI baseline and NMPC/RTI, all measured in this process,
 and the load average (the machine may be shared). Variants: PI, RTI with generated
-code, RTI with the uncompiled CasADi functions, NMPC (IPOPT, generated code) with the
+code and its two QP back ends (qpsolvers: a new OSQP solver per step; osqp: one
+persistent OSQP solver, updated and warm-started primal and dual), RTI with the
+uncompiled CasADi functions, NMPC (IPOPT, generated code) with the
 exact Hessian (default) and with the Gauss-Newton one, and, with ``--exact``, NMPC
 with the exact Hessian of CasADi's AD on the expanded SX graph (uncompiled).
-Issue 4's targets: median <= 10 ms (NMPC), <= 1 ms (RTI, generated code).
+Issue 4's targets: median <= 10 ms (NMPC), <= 1 ms (RTI, generated code; reported
+for both QP back ends).
 
     python benchmarks/bench_mpc.py [--steps 40] [--exact]
 """
@@ -24,7 +27,8 @@ import numpy as np
 import tracopt
 from tracopt.mpc import NMPC, RTI, OCPSettings, Scenario, SlipPI, simulate
 
-TARGETS_MS = {"rti (generated C)": 1.0, "nmpc (exact H, C)": 10.0}
+RTI_QPSOLVERS, RTI_OSQP = "rti (generated C)", "rti (osqp persistent, generated C)"
+TARGETS_MS = {RTI_QPSOLVERS: 1.0, RTI_OSQP: 1.0, "nmpc (exact H, C)": 10.0}
 
 
 class _Counting:
@@ -52,7 +56,8 @@ def main():
     st = OCPSettings()
     sc = Scenario(tracopt.soils.get("lunar"), duration=args.steps * st.dt,
                   external_force=((0.0, 3.0),), initial_slip=0.2)
-    variants = {"pi": SlipPI(st, 0.4), "rti (generated C)": RTI(st),
+    variants = {"pi": SlipPI(st, 0.4), RTI_QPSOLVERS: RTI(st),
+                RTI_OSQP: RTI(st, qp_backend="osqp"),
                 "rti (casadi VM)": RTI(st, compiled=False),
                 "nmpc (exact H, C)": NMPC(st),
                 "nmpc (GN H, C)": NMPC(st, hessian="gauss-newton")}
@@ -65,21 +70,24 @@ def main():
         run = simulate(counted, sc)
         times[name] = run.solve_time[1:] * 1e3  # the first step starts cold
         its = np.median(counted.iterations[1:]) if name != "pi" else 0
-        print(f"{name:<24} median {np.median(times[name]):9.3f} ms   max "
+        print(f"{name:<36} median {np.median(times[name]):9.3f} ms   max "
               f"{times[name].max():9.3f} ms   iterations {its:5.0f}   failures {run.failures}")
     print("load average (1, 5, 15 min) after:  %.2f %.2f %.2f" % os.getloadavg())
     pi = np.median(times["pi"])
     print("\nratios of medians (same run):")
     for name, t in times.items():
-        print(f"  {name:<24} / pi   = {np.median(t) / pi:10.1f}")
-    print(f"  nmpc / rti (generated) = "
-          f"{np.median(times['nmpc (exact H, C)']) / np.median(times['rti (generated C)']):.2f}")
-    print(f"  rti VM / rti generated = "
-          f"{np.median(times['rti (casadi VM)']) / np.median(times['rti (generated C)']):.2f}")
+        print(f"  {name:<36} / pi = {np.median(t) / pi:10.1f}")
+    med = {name: np.median(t) for name, t in times.items()}
+    print(f"  nmpc / rti (generated)                 = "
+          f"{med['nmpc (exact H, C)'] / med[RTI_QPSOLVERS]:.2f}")
+    print(f"  rti VM / rti generated                 = "
+          f"{med['rti (casadi VM)'] / med[RTI_QPSOLVERS]:.2f}")
+    print(f"  rti osqp persistent / rti qpsolvers    = "
+          f"{med[RTI_OSQP] / med[RTI_QPSOLVERS]:.2f}")
     print("\nissue 4 targets (median):")
     for name, target in TARGETS_MS.items():
         med = np.median(times[name])
-        print(f"  {name:<24} {med:7.3f} ms  <= {target:g} ms: "
+        print(f"  {name:<36} {med:7.3f} ms  <= {target:g} ms: "
               f"{'met' if med <= target else 'NOT met'}")
 
 

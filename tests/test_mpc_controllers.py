@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import tracopt
-from tracopt.mpc import baselines, nmpc, ocp, rti
+from tracopt.mpc import baselines, codegen, nmpc, ocp, rti
 from tracopt.mpc.simulate import Scenario, simulate, sinkage_limit
 
 LUNAR = tracopt.soils.get("lunar")
@@ -58,11 +58,96 @@ def test_nmpc_failure_is_counted_with_fallback():
     assert run.failures == 3 and np.all(np.isfinite(run.speed))
 
 
-def test_rti_failure_is_counted_with_fallback():
-    solver = rti.RTI(SETTINGS, osqp_options={"max_iter": 1})
+@pytest.mark.parametrize("backend", rti.QP_BACKENDS)
+def test_rti_failure_is_counted_with_fallback(backend):
+    # one OSQP iteration cannot solve the QP: a failed step with the fallback input
+    # (no plan yet: the previous input), counted in closed loop; the persistent solver
+    # (set up at the first step) stays usable and fails again, it does not crash
+    solver = rti.RTI(SETTINGS, qp_backend=backend, osqp_options={"max_iter": 1})
     res = solver.step(STATE, 3.0, 0.1, 3.0, LUNAR, BOUND)
-    assert not res.success
+    assert not res.success and res.status == "maximum iterations reached"
     assert res.torque == 3.0
+    run = simulate(solver, _scenario(0.3))
+    assert run.failures == 3 and np.all(np.isfinite(run.speed))
+    # every step failed with no plan: the scenario's initial input is held
+    assert np.all(run.torque == run.torque[0])
+
+
+def test_persistent_osqp_recovers_after_an_exception():
+    # an exception inside OSQP (here: its update) is a failed step with the fallback of
+    # the last plan; the solver is dropped and set up again at the next step, which
+    # succeeds
+    args = (STATE, 3.0, 0.1, 3.0, LUNAR, BOUND)
+    solver = rti.RTI(SETTINGS, qp_backend="osqp")
+    first = solver.step(*args)
+    assert first.success
+
+    def broken(**kwargs):
+        raise ValueError("injected")
+
+    solver._osqp.solver.update = broken
+    res = solver.step(*args)
+    assert not res.success and res.status == "error: injected"
+    assert res.torque == nmpc.fallback_torque(SETTINGS, first.plan, 3.0)
+    assert solver._osqp.solver is None
+    assert solver.step(*args).success
+
+
+def test_rti_qp_backend_is_validated():
+    with pytest.raises(ValueError, match="qp_backend must be one of qpsolvers, osqp, got 'cvx'"):
+        rti.RTI(SETTINGS, qp_backend="cvx")
+
+
+def test_persistent_osqp_constraints_are_those_of_g_and_a():
+    # the one constraint matrix l <= M z <= u of the persistent back end against the
+    # generated G z <= h, A z = b at a linearisation point: for random z the violations
+    # (Mz - u)+, (l - Mz)+ are those of (Gz - h)+, (Az - b)+, (b - Az)+ (a two-sided row
+    # of M carries the violations of its two rows of G; rows without violation drop out)
+    solver = rti.RTI(SETTINGS, qp_backend="osqp")
+    solver._parameters(STATE, 3.0, 0.1, 3.0, LUNAR, BOUND)
+    solver._w_in[:] = ocp.initial_guess(SETTINGS, STATE, 3.0)
+    solver._eval()
+    qp = solver._osqp
+    qp.load()
+    sparsity = {k: solver.qp_data.sparsity_out(k) for k in ("G", "A")}
+    n_a = sparsity["A"].nnz()
+    G = rti._csc(sparsity["G"], qp.ga[n_a:]).toarray()
+    A = rti._csc(sparsity["A"], qp.ga[:n_a]).toarray()
+    n_b = A.shape[0]
+    h, b = qp.hb[n_b:-1], qp.hb[:n_b]
+    M = qp.matrix.toarray()
+    assert M.shape[0] == G.shape[0] + A.shape[0] - 2 * SETTINGS.horizon  # rate, torque rows
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        z = rng.standard_normal(M.shape[1])
+        ref = np.concatenate([G @ z - h, A @ z - b, b - A @ z])
+        got = np.concatenate([M @ z - qp.u, qp.l - M @ z])
+        ref, got = np.sort(ref[ref > 0]), np.sort(got[got > 0])
+        # the same sums of the same numbers: equal to rounding
+        np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12)
+
+
+def test_rti_backends_give_the_same_torque():
+    # the same QP for both back ends: the same state and, at each of a few SQP iterations
+    # at that state, the same linearisation point (the qpsolvers RTI's plan is handed to
+    # the persistent one; each keeps its own warm start: cold at the first step, then
+    # the persistent solver's update path). Solved to eps_abs = eps_rel = 1e-8 the
+    # torques agree to 1e-5 N m and the plans to 1e-4 in the scaled variables z (OSQP's
+    # solution error, measured up to 2.4e-6 N m and 1e-5 in z: the QP's flat directions
+    # amplify the residual tolerance ~1000 x). At the closed loop's 1e-4 the same
+    # amplification allows ~1.5e-2 in z, i.e. 0.03 N m of torque (measured up to 0.014).
+    args = (STATE, 3.0, 0.1, 3.0, LUNAR, BOUND)
+    scale = codegen.variable_scale(SETTINGS)
+    for eps, torque_tol, z_tol in ((1e-8, 1e-5, 1e-4), (1e-4, 3e-2, 3e-2)):
+        opts = {"eps_abs": eps, "eps_rel": eps}
+        a = rti.RTI(SETTINGS, osqp_options=opts)
+        b = rti.RTI(SETTINGS, qp_backend="osqp", osqp_options=opts)
+        for _ in range(4):
+            b._w = None if a._w is None else a._w.copy()  # the same linearisation point
+            ra, rb = a.step(*args, shift_guess=False), b.step(*args, shift_guess=False)
+            assert ra.success and rb.success, (ra.status, rb.status)
+            assert rb.torque == pytest.approx(ra.torque, abs=torque_tol)
+            np.testing.assert_allclose(rb.plan / scale, ra.plan / scale, rtol=0, atol=z_tol)
 
 
 def test_baseline_gets_stuck_in_stuck_risk_scenario():
@@ -71,8 +156,9 @@ def test_baseline_gets_stuck_in_stuck_risk_scenario():
     assert run.sinkage_ratio.max() > LIMIT and run.limit_violations > 0
 
 
-def test_rti_closed_loop_keeps_moving_within_the_bound():
-    run = simulate(rti.RTI(SETTINGS), _scenario(4.0))
+@pytest.mark.parametrize("backend", rti.QP_BACKENDS)
+def test_rti_closed_loop_keeps_moving_within_the_bound(backend):
+    run = simulate(rti.RTI(SETTINGS, qp_backend=backend), _scenario(4.0))
     assert run.failures == 0
     assert not run.stuck and run.limit_violations == 0
     # the plant is more accurate than the prediction: 0.01 in h/r of slack on the bound
@@ -99,7 +185,8 @@ def test_pi_regulates_slip():
     assert abs(run.slip[-1] - 0.3) < 0.02
 
 
-def test_rti_with_soil_mismatch_and_soil_change():
+@pytest.mark.parametrize("backend", rti.QP_BACKENDS)
+def test_rti_with_soil_mismatch_and_soil_change(backend):
     # plant soil: friction angle 33 deg instead of 35 (mismatch); from t = 1.5 s dry
     # sand with its own (smaller) limit. The wheel keeps moving, no step ends beyond
     # the plant's tractive limit, and the torque respects the rate bound.
@@ -108,7 +195,7 @@ def test_rti_with_soil_mismatch_and_soil_change():
                                                                     slip_sinkage=0.03))
     sc = Scenario(LUNAR, duration=3.0, external_force=((0.0, 0.5),), initial_slip=0.3,
                   soil_changes=((1.5, sand),), mismatch=(("friction_angle", 33.0),))
-    run = simulate(rti.RTI(settings), sc)
+    run = simulate(rti.RTI(settings, qp_backend=backend), sc)
     assert run.failures == 0 and not run.stuck and run.limit_violations == 0
     assert run.limit[-1] == pytest.approx(sinkage_limit(settings.dynamics.wheel,
                                                         sand.replace(friction_angle=33.0)))

@@ -31,6 +31,8 @@ def _table(**changes):
     ({"controller": {"horizn": 20}}, ["unknown key 'horizn'", "[controller]", "horizon"]),
     ({"controller": {"controllers": ["lqr"]}}, ["controllers", "baseline, pi, nmpc, rti"]),
     ({"controller": {"margin": 1.5}}, ["[controller]", "margin", "1.5"]),
+    ({"controller": {"rti_qp_backend": "cvxopt"}},
+     ["[controller] rti_qp_backend", "'qpsolvers', 'osqp'", "'cvxopt'"]),
     ({"dynamics": {"mass": -2}}, ["[dynamics]", "mass", "-2"]),
     ({"scenario": {"external_force": [[1.0, 2.0]]}}, ["external_force", "time 0"]),
     ({"scenario": {"soil_change": {"time": 1.0, "name": "mars"}}}, ["[soil] name"]),
@@ -41,6 +43,18 @@ def test_bad_values_are_one_problem_error(changes, words):
         parse_problem(_table(**changes), "x.toml")
     for w in words:
         assert w in str(exc.value)
+
+
+@pytest.mark.parametrize("backend", [None, "qpsolvers", "osqp"])
+def test_rti_qp_backend_reaches_the_controller(backend):
+    from tracopt.mpc.problem import build_controllers
+
+    changes = {"controller": {"controllers": ["rti"]}}
+    if backend is not None:
+        changes["controller"]["rti_qp_backend"] = backend
+    p = parse_problem(_table(**changes), "x.toml")
+    (rti,) = build_controllers(p)
+    assert rti.qp_backend == (backend or "qpsolvers")  # qpsolvers unless asked
 
 
 @pytest.mark.slow

@@ -5,7 +5,7 @@ Model -> OCP -> solvers -> simulation:
 * :mod:`~tracopt.mpc.dynamics`: the driven wheel / single-wheel rig (v, omega, h; torque);
 * :mod:`~tracopt.mpc.ocp`: the one multiple-shooting OCP shared by all controllers;
 * :mod:`~tracopt.mpc.nmpc` (IPOPT), :mod:`~tracopt.mpc.rti` (real-time iteration, OSQP
-  via qpsolvers), :mod:`~tracopt.mpc.codegen` (generated C code),
+  via qpsolvers or one persistent OSQP solver), :mod:`~tracopt.mpc.codegen` (generated C code),
   :mod:`~tracopt.mpc.baselines` (constant torque, PI slip control);
 * :mod:`~tracopt.mpc.simulate`: closed loop against a higher-fidelity plant;
 * :mod:`~tracopt.mpc.problem`: the ``mpc`` kind of ``tracopt run``.

@@ -135,6 +135,23 @@ def _mapped_intervals(settings: OCPSettings, w, p):
     return interval_jacobian_function(settings).map(n, "serial")(X[:, :n], U, f_ext, soil)
 
 
+def qp_inequality_rows(settings: OCPSettings) -> tuple:
+    """Where the rows of G in :func:`qp_assembly_function` come from.
+
+    Returns ``(up, lo, ub_i, lb_i)``: the rows of g with a finite upper bound (G's first
+    rows, Jg z <= ubg - g), those with a finite lower bound (next, negated: -Jg z <=
+    g - lbg), then the entries of w with a finite upper bound and those with a finite
+    lower bound (identity rows, the lower ones negated). Tuples of int, in G's order.
+    """
+    lay, ocp = layout(settings), discretise(settings)
+    ineq = np.arange(lay.eq.size, lay.n_g)
+    up = tuple(int(i) for i in ineq[np.isfinite(ocp.ubg[ineq])])
+    lo = tuple(int(i) for i in ineq[np.isfinite(ocp.lbg[ineq])])
+    ub_i = tuple(int(i) for i in np.flatnonzero(np.isfinite(ocp.ubw)))
+    lb_i = tuple(int(i) for i in np.flatnonzero(np.isfinite(ocp.lbw)))
+    return up, lo, ub_i, lb_i
+
+
 @cache
 def qp_assembly_function(settings: OCPSettings) -> ca.Function:
     """SX ``(w, p, xf, Jx, Ju) -> (P, q, G, h, A, b)``: the RTI's scaled QP from the intervals.
@@ -160,12 +177,8 @@ def qp_assembly_function(settings: OCPSettings) -> ca.Function:
     P = ca.triu(ca.mtimes([D, 2 * ca.mtimes(JR.T, JR) + REGULARISATION * ca.DM.eye(lay.n_w), D]))
     q = ca.mtimes(D, 2 * ca.mtimes(JR.T, R) + linear_cost_weights(settings))
     eq = [int(i) for i in lay.eq]
-    ineq = np.arange(lay.eq.size, lay.n_g)
-    up = [int(i) for i in ineq[np.isfinite(ocp.ubg[ineq])]]
-    lo = [int(i) for i in ineq[np.isfinite(ocp.lbg[ineq])]]
+    up, lo, ub_i, lb_i = (list(r) for r in qp_inequality_rows(settings))
     Jgs = ca.mtimes(Jg, D)
-    ub_i = [int(i) for i in np.flatnonzero(np.isfinite(ocp.ubw))]
-    lb_i = [int(i) for i in np.flatnonzero(np.isfinite(ocp.lbw))]
     eye = ca.DM.eye(lay.n_w)
     G = ca.vertcat(Jgs[up, :], -Jgs[lo, :], eye[ub_i, :], -eye[lb_i, :])
     dscale = variable_scale(settings)

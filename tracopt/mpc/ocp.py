@@ -300,3 +300,24 @@ def shift_index(settings: OCPSettings) -> np.ndarray:
 def shift(settings: OCPSettings, w: np.ndarray) -> np.ndarray:
     """Shift a solution one interval forward (the last stage repeated); a new array."""
     return w[shift_index(settings)]
+
+
+@cache
+def constraint_shift_index(settings: OCPSettings) -> np.ndarray:
+    """Index array i with ``lam[i]`` = multipliers of g shifted one interval forward.
+
+    The counterpart of :func:`shift_index` for the rows of g (the dual warm start of
+    the RTI's QP): the rows of x_0 = x_meas and of the gaps x_{k+1} = F(x_k, u_k) are
+    taken as one block of N + 1 state rows (x_0's row takes the first gap's
+    multiplier), each block of N stage rows (sinkage, slip above and below, torque
+    rate) likewise; the last stage repeated.
+    """
+    n = settings.horizon
+    n_eq = NX * (n + 1)
+    idx = np.arange(layout(settings).n_g)
+    idx[:n_eq - NX] += NX
+    for block in range(4):
+        start = n_eq + block * n
+        idx[start:start + n - 1] += 1
+    idx.setflags(write=False)
+    return idx

@@ -7,7 +7,8 @@ Sections (all required, each may be empty to take the defaults):
   sinkage_time (see :class:`tracopt.mpc.dynamics.WheelDynamics`);
 * ``[controller]`` horizon, dt, margin, slip_max, torque_max, torque_rate,
   speed_weight, baseline_torque, pi_slip, pi_gain, pi_integral_gain, controllers
-  (a list from baseline, pi, nmpc, rti);
+  (a list from baseline, pi, nmpc, rti), rti_qp_backend ("qpsolvers", the default,
+  or "osqp": the QP back end of the RTI, see :class:`tracopt.mpc.rti.RTI`);
 * ``[scenario]`` duration, speed_reference, external_force (a number, or a list of
   [time, force] pairs), soil_change ({time, name} of a built-in soil), initial_speed,
   initial_slip, plant_substeps, mismatch ({parameter = value} of the plant soil),
@@ -34,7 +35,7 @@ _DYNAMICS = ("mass", "inertia", "sinkage_model", "zero_slip_sinkage", "slip_sink
              "sinkage_time")
 _OCP = ("horizon", "dt", "margin", "slip_max", "torque_max", "torque_rate", "speed_weight")
 _CONTROLLER = _OCP + ("baseline_torque", "pi_slip", "pi_gain", "pi_integral_gain",
-                      "controllers")
+                      "controllers", "rti_qp_backend")
 _SCENARIO = ("duration", "speed_reference", "external_force", "soil_change", "initial_speed",
              "initial_slip", "plant_substeps", "mismatch", "informed", "stuck_speed")
 
@@ -50,6 +51,7 @@ class MPCProblem(Problem):
     controllers: tuple
     baseline_torque: float
     pi: tuple             # (slip_ref, gain, integral_gain)
+    rti_qp_backend: str = "qpsolvers"
 
 
 def parse(err, table, common) -> MPCProblem:
@@ -85,6 +87,12 @@ def parse(err, table, common) -> MPCProblem:
                                  "[controller] baseline_torque")
     pi = tuple(err.number(con.get(k, d), f"[controller] {k}")
                for k, d in (("pi_slip", 0.3), ("pi_gain", 5.0), ("pi_integral_gain", 10.0)))
+    from .rti import QP_BACKENDS
+
+    backend = con.get("rti_qp_backend", QP_BACKENDS[0])
+    if backend not in QP_BACKENDS:
+        err.fail(f"[controller] rti_qp_backend must be one of "
+                 f"{', '.join(repr(b) for b in QP_BACKENDS)}, got {backend!r}")
     sc = err.section(table, "scenario")
     err.keys(sc, "[scenario]", _SCENARIO)
     kw = {}
@@ -133,7 +141,7 @@ def parse(err, table, common) -> MPCProblem:
     scenario = err.api("[scenario]", Scenario, soil=soil.soil, **kw)
     return MPCProblem(**common, wheel=wheel, soil=soil, settings=settings, scenario=scenario,
                       controllers=tuple(dict.fromkeys(names)), baseline_torque=baseline_torque,
-                      pi=pi)
+                      pi=pi, rti_qp_backend=backend)
 
 
 def build_controllers(problem: MPCProblem) -> list:
@@ -145,7 +153,7 @@ def build_controllers(problem: MPCProblem) -> list:
     st = problem.settings
     make = {"baseline": lambda: ConstantTorque(st, problem.baseline_torque),
             "pi": lambda: SlipPI(st, problem.pi[0], problem.pi[1], problem.pi[2]),
-            "nmpc": lambda: NMPC(st), "rti": lambda: RTI(st)}
+            "nmpc": lambda: NMPC(st), "rti": lambda: RTI(st, qp_backend=problem.rti_qp_backend)}
     return [make[name]() for name in problem.controllers]
 
 
@@ -172,7 +180,8 @@ def solve(problem: MPCProblem, progress):
               "duration": sc.duration, "speed_reference": sc.speed_reference,
               "external_force": [list(p) for p in sc.external_force],
               "soil_changes": [[t, s.name] for t, s in sc.soil_changes],
-              "mismatch": dict(sc.mismatch), "controllers": list(problem.controllers)}
+              "mismatch": dict(sc.mismatch), "controllers": list(problem.controllers),
+              "rti_qp_backend": problem.rti_qp_backend}
     files = []
     if "png" in problem.output.formats:
         fig = closed_loop_figure(runs, problem.title)

@@ -12,9 +12,14 @@ the QP), and the Gauss–Newton QP in the step d = w - w_bar = D z (D: variable 
                lbw <= w_bar + d <= ubw                  (torque bounds, slacks >= 0)
 
 is assembled in the generated C code (:func:`tracopt.mpc.codegen.qp_nonzeros_function`)
-straight into preallocated scipy CSC matrices of fixed sparsity, and solved by OSQP
-through ``qpsolvers.solve_problem``, warm started (``initvals``) with the previous
-step shifted; the new plan is w_bar + D z. One QP per step,
+straight into preallocated arrays of fixed sparsity, and solved by OSQP, warm started
+with the previous step shifted; the new plan is w_bar + D z. Two QP back ends
+(``qp_backend``): ``"qpsolvers"`` (default) calls ``qpsolvers.solve_problem`` with
+the QP as (P, q, G, h, A, b), primal warm start (``initvals``), which sets up a new
+``osqp.OSQP`` each step; ``"osqp"`` (:class:`PersistentOSQP`) is the embedded use of
+OSQP: one solver set up once for the fixed sparsity, then per step only the new
+numbers (``update``), the shifted primal *and* dual solution (``warm_start``) and
+``solve``. One QP per step,
 no line search (Diehl, Bock, Schlöder, "A real-time iteration scheme for nonlinear
 optimization in optimal feedback control", SIAM J. Control Optim. 43, 2005). Repeated
 at a fixed state (``shift_guess=False``) the iteration is an SQP method that converges
@@ -31,13 +36,26 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from .codegen import generated, qp_nonzeros_function, variable_scale
+from .codegen import generated, qp_inequality_rows, qp_nonzeros_function, variable_scale
 from .nmpc import StepResult, fallback_torque
-from .ocp import NP, NX, OCPSettings, discretise, initial_guess, layout, shift_index
+from .ocp import (
+    NP,
+    NX,
+    OCPSettings,
+    constraint_shift_index,
+    discretise,
+    initial_guess,
+    layout,
+    shift_index,
+)
+
+#: QP back ends of :class:`RTI`.
+QP_BACKENDS = ("qpsolvers", "osqp")
 
 #: Hessian regularisation delta (the states without a cost term get a tiny curvature).
 REGULARISATION = 1e-8
-#: OSQP settings (forwarded by qpsolvers) of the closed loop. Tolerances 1e-4 in the
+#: OSQP settings of the closed loop (forwarded by qpsolvers, or the setup settings of
+#: :class:`PersistentOSQP`). Tolerances 1e-4 in the
 #: scaled QP (z of order one: 1e-4 is 1e-5 m/s of speed, 1e-6 m of sinkage, 2e-4 N m
 #: of torque), far below what the prediction model resolves (its DP is within 0.03 N)
 #: and below the torque resolution that matters for the plant; no polishing (an extra
@@ -72,12 +90,145 @@ def _pin_osqp_algebra():
         interface.OSQP_ALGEBRA_BACKEND = "builtin"
 
 
-class RTI:
-    """Real-time iteration MPC with OSQP (via qpsolvers) and generated derivative code.
+class PersistentOSQP:
+    """One ``osqp.OSQP`` object for the RTI's QPs of fixed sparsity (the embedded use of OSQP).
+
+    The QP of a step, in the generated form (P upper triangle, q; G z <= h; A z = b),
+    is passed to OSQP as l <= M z <= u with one constraint matrix M whose sparsity is
+    built once here: the equality rows (l = u = b), then one row per constraint of g
+    with a finite bound and one per entry of w with a finite bound. A constraint
+    bounded on both sides (torque rate, torque) is *one* two-sided row (its G row
+    of the upper bound; the negated G row of the lower bound gives l = -h), a
+    constraint bounded below only is its negated G row with l = -inf: M has 2N rows
+    fewer than [G; A] and its nonzeros are those of G and A as generated (no sign
+    change; only l takes -h). The generated code writes
+    the nonzeros of A and G into one array, b and h into another; the data of M, l and
+    u are gathers from them through index arrays computed here (``numpy.take``; no
+    scipy.sparse construction per step).
+
+    Per step, after :meth:`load`: :meth:`solve` calls ``setup`` on the first step
+    (scaling, symbolic and numeric KKT factorisation) and afterwards only
+    ``update(q=, l=, u=, Px=, Ax=)`` (OSQP re-equilibrates and refactors numerically,
+    the symbolic factorisation is kept), ``warm_start(x=, y=)`` with the given primal
+    and dual guess (zeros without one) and ``solve``. The step size rho is OSQP's own
+    between steps (adapted within each solve). An exception inside OSQP drops the
+    solver: the next step sets it up again.
 
     Parameters
     ----------
     settings : OCPSettings
+    sparsity : dict
+        CasADi sparsity of the generated outputs "P", "G" and "A".
+    options : dict
+        OSQP settings (``raise_error`` is not one: the status is returned).
+    """
+
+    def __init__(self, settings: OCPSettings, sparsity: dict, options: dict):
+        lay = layout(settings)
+        self.options = {k: v for k, v in options.items() if k != "raise_error"}
+        up, lo, ub_i, lb_i = qp_inequality_rows(settings)
+        n_b, n_h = lay.eq.size, len(up) + len(lo) + len(ub_i) + len(lb_i)
+        inf_at = n_b + n_h  # self.hb[inf_at] = inf
+        g_rows = ([("g", int(i)) for i in lay.eq]
+                  + [("g", i) for i in sorted(set(up) | set(lo))]
+                  + [("w", i) for i in sorted(set(ub_i) | set(lb_i))])
+        offset = {"g": (up, lo, 0), "w": (ub_i, lb_i, len(up) + len(lo))}
+        source, i_u, i_l, sign_l = [], [], [], []
+        for kind, i in g_rows:
+            if kind == "g" and i < n_b:  # equality row j = i of A
+                source.append(i)
+                i_u.append(i)
+                i_l.append(i)
+                sign_l.append(1.0)
+                continue
+            upper, lower, base = offset[kind]
+            r_up = n_b + base + upper.index(i) if i in upper else None
+            r_lo = n_b + base + len(upper) + lower.index(i) if i in lower else None
+            if r_up is not None:
+                source.append(r_up)
+                i_u.append(r_up)
+                i_l.append(r_lo if r_lo is not None else inf_at)
+            else:  # -Jg z <= g - lbg: the negated row as it is, no upper bound
+                source.append(r_lo)
+                i_u.append(r_lo)
+                i_l.append(inf_at)
+            sign_l.append(-1.0)
+        # M = [A; G][source]: the positions of M's nonzeros in (A.data, G.data), found
+        # by building M once from matrices whose data are 1-based labels of them
+        nnz_a, nnz_g = sparsity["A"].nnz(), sparsity["G"].nnz()
+        labels = [_csc(sparsity["A"], 1.0 + np.arange(nnz_a)),
+                  _csc(sparsity["G"], 1.0 + nnz_a + np.arange(nnz_g))]
+        m = sp.vstack(labels, format="csr")[np.array(source), :].tocsc()
+        m.sort_indices()
+        if m.nnz != m.data.size or np.any(m.data < 1):  # pragma: no cover (a layout bug)
+            raise RuntimeError("the combined constraint matrix lost or merged nonzeros")
+        self.permutation = (m.data - 1).astype(np.intp)
+        self.ga = np.empty(nnz_a + nnz_g)   # A.data then G.data (the generated code's)
+        self.hb = np.empty(n_b + n_h + 1)   # b then h, then inf
+        self.hb[inf_at] = np.inf
+        self.i_u, self.i_l = np.array(i_u, np.intp), np.array(i_l, np.intp)
+        self.sign_l = np.array(sign_l)
+        self.matrix = sp.csc_matrix((np.zeros(m.nnz), m.indices.astype(np.int32),
+                                     m.indptr.astype(np.int32)), shape=m.shape)
+        self.matrix.has_sorted_indices = True
+        self.l, self.u = np.empty(m.shape[0]), np.empty(m.shape[0])
+        # dual warm start: the row of the same constraint one stage later
+        row = {key: k for k, key in enumerate(g_rows)}
+        g_next, w_next = constraint_shift_index(settings), shift_index(settings)
+        self.dual_shift = np.array(
+            [row[(kind, int(g_next[i] if kind == "g" else w_next[i]))] for kind, i in g_rows],
+            np.intp)
+        self.n, self.m = lay.n_w, m.shape[0]
+        import osqp  # here, not in the first step (its import is not part of a step)
+        from osqp.interface import SolverStatus
+
+        self._osqp, self._solved = osqp, SolverStatus.OSQP_SOLVED
+        self.solver = None
+
+    def load(self):
+        """M's data, l and u from the generated arrays ``ga`` and ``hb`` (gathers only)."""
+        np.take(self.ga, self.permutation, out=self.matrix.data)
+        np.take(self.hb, self.i_u, out=self.u)
+        np.take(self.hb, self.i_l, out=self.l)
+        self.l *= self.sign_l
+
+    def solve(self, P, q, x=None, y=None):
+        """Set up (first call) or update, warm start, solve: ``(results, solved)``."""
+        try:
+            if self.solver is None:
+                solver = self._osqp.OSQP()
+                solver.setup(P, q, self.matrix, self.l, self.u, **self.options)
+                self.solver = solver
+            else:
+                self.solver.update(q=q, l=self.l, u=self.u, Px=P.data, Ax=self.matrix.data)
+            self.solver.warm_start(x=np.zeros(self.n) if x is None else x,
+                                   y=np.zeros(self.m) if y is None else y)
+            res = self.solver.solve(raise_error=False)
+        except Exception:
+            self.solver = None
+            raise
+        return res, res.info.status_val == self._solved
+
+
+def _csc(sparsity, data) -> sp.csc_matrix:
+    """A scipy CSC matrix of a CasADi sparsity (CasADi's row indices are sorted)."""
+    out = sp.csc_matrix((data, np.array(sparsity.row(), np.int32),
+                         np.array(sparsity.colind(), np.int32)), shape=sparsity.shape)
+    out.has_sorted_indices = True
+    return out
+
+
+class RTI:
+    """Real-time iteration MPC with OSQP and generated derivative code.
+
+    Parameters
+    ----------
+    settings : OCPSettings
+    qp_backend : {"qpsolvers", "osqp"}
+        "qpsolvers" (default): ``qpsolvers.solve_problem`` per step (a new OSQP solver
+        each step, primal warm start); "osqp": one persistent OSQP solver
+        (:class:`PersistentOSQP`), updated with the new numbers each step and
+        warm-started primal and dual.
     osqp_options : dict, optional
         Overrides of :data:`OSQP_OPTIONS` (e.g. ``max_iter`` to force a failure).
     compiled : bool
@@ -91,17 +242,25 @@ class RTI:
     ``data`` arrays of preallocated ``scipy.sparse.csc_matrix`` objects (the sparsity is
     fixed), through CasADi's function buffer (no conversion, no allocation). The QP is
     in the scaled step z = D^-1 (w - w_bar) (:func:`tracopt.mpc.codegen.variable_scale`).
-    OSQP is warm-started with the previous z shifted by one stage and with the step
-    size rho its adaptive-rho rule ended with in the previous step (``rho``, a setup
-    option forwarded by qpsolvers).
+    With ``qp_backend="qpsolvers"`` OSQP is warm-started with the previous z shifted
+    by one stage and with the step size rho its adaptive-rho rule ended with in the
+    previous step (``rho``, a setup option forwarded by qpsolvers). With
+    ``qp_backend="osqp"`` the generated code writes A's and G's nonzeros, b and h into
+    the arrays of :class:`PersistentOSQP`, which gathers them into its one constraint
+    matrix; it is warm-started with the previous z and OSQP's multipliers y, both
+    shifted by one stage. After a failed step both start cold (z = 0, y = 0).
     """
 
     name = "rti"
 
-    def __init__(self, settings: OCPSettings, *, osqp_options: dict | None = None,
-                 compiled: bool = True):
+    def __init__(self, settings: OCPSettings, *, qp_backend: str = "qpsolvers",
+                 osqp_options: dict | None = None, compiled: bool = True):
+        if qp_backend not in QP_BACKENDS:
+            raise ValueError(f"qp_backend must be one of {', '.join(QP_BACKENDS)}, "
+                             f"got {qp_backend!r}")
         _pin_osqp_algebra()
         self.settings = settings
+        self.qp_backend = qp_backend
         self.options = {**OSQP_OPTIONS, **(osqp_options or {})}
         #: (w, p) -> (P, q, G, h, A, b) nonzeros, generated C (or the CasADi function)
         self.qp_data = generated(settings, "qp-nonzeros") if compiled \
@@ -123,11 +282,26 @@ class RTI:
                 out = np.zeros(spars.size1())
                 self._buffer.set_res(i, memoryview(out))
             else:
-                out = sp.csc_matrix((np.zeros(spars.nnz()), np.array(spars.row(), np.int32),
-                                     np.array(spars.colind(), np.int32)), shape=spars.shape)
-                out.has_sorted_indices = True  # CasADi's column-compressed rows are sorted
+                out = _csc(spars, np.zeros(spars.nnz()))
                 self._buffer.set_res(i, memoryview(out.data))
             self._qp.append(out)
+        # with qp_backend="osqp" the outputs G, h, A, b go to PersistentOSQP's arrays
+        # instead (their matrices in self._qp then stay unused)
+        self._osqp = None
+        if qp_backend == "qpsolvers":
+            # imported here (~0.1 s), so that the first step does not pay for it
+            from qpsolvers import Problem, solve_problem
+
+            self._qpsolvers = (Problem, solve_problem)
+        else:
+            names = self.qp_data.name_out()
+            sparsity = {k: self.qp_data.sparsity_out(names.index(k)) for k in ("P", "G", "A")}
+            self._osqp = qp = PersistentOSQP(settings, sparsity, self.options)
+            n_a, n_b = sparsity["A"].nnz(), self._qp[names.index("b")].size
+            # the generated code writes A, G, b, h straight into the back end's arrays
+            for key, view in (("A", qp.ga[:n_a]), ("G", qp.ga[n_a:]), ("b", qp.hb[:n_b]),
+                              ("h", qp.hb[n_b:-1])):
+                self._buffer.set_res(names.index(key), memoryview(view))
         self._soil = self._soil_vector = None
         self.reset()
 
@@ -135,6 +309,7 @@ class RTI:
         """Forget the previous solution."""
         self._w = None
         self._z = None
+        self._y = None
         self._rho = None
 
     def _parameters(self, x, u_prev, v_ref, f_ext, soil, bound):
@@ -149,8 +324,6 @@ class RTI:
     def step(self, x, u_prev, v_ref, f_ext, soil, bound, *, shift_guess: bool = True
              ) -> StepResult:
         """One RTI step at state ``x`` (arguments as :meth:`tracopt.mpc.nmpc.NMPC.step`)."""
-        from qpsolvers import Problem, solve_problem
-
         st, lay = self.settings, self._lay
         t0 = time.perf_counter()
         self._parameters(x, u_prev, v_ref, f_ext, soil, bound)
@@ -160,32 +333,49 @@ class RTI:
             w_bar = self._w[self._shift] if shift_guess else self._w.copy()
         self._w_in[:] = w_bar
         self._eval()
-        P, q, G, h, A, b = self._qp
-        init = None
-        if self._z is not None:
-            init = self._z[self._shift] if shift_guess else self._z
-        options = self.options if self._rho is None else {**self.options, "rho": self._rho}
         try:
-            sol = solve_problem(Problem(P, q, G, h, A, b), solver="osqp", initvals=init,
-                                **options)
-            info = sol.extras["info"]
+            solve = self._solve_osqp if self._osqp is not None else self._solve_qpsolvers
+            x_sol, y_sol, info, found = solve(shift_guess)
             iterations, status = int(info.iter), str(info.status)
-            found = bool(sol.found) and sol.x is not None and bool(np.all(np.isfinite(sol.x)))
+            found = found and x_sol is not None and bool(np.all(np.isfinite(x_sol)))
         except Exception as exc:  # noqa: BLE001 (a solver error is a failed step, never a crash)
             found, status, iterations = False, f"error: {exc}", 0
         if found:
-            z = np.array(sol.x, float)
+            z = np.array(x_sol, float)
             self._w = w_bar + self._scale * z
             self._z = z
-            if self.options.get("adaptive_rho", True) and np.isfinite(info.rho_estimate) \
-                    and info.rho_estimate > 0:
+            self._y = None if y_sol is None else np.array(y_sol, float)
+            if self._osqp is None and self.options.get("adaptive_rho", True) \
+                    and np.isfinite(info.rho_estimate) and info.rho_estimate > 0:
                 self._rho = float(info.rho_estimate)
             torque = float(np.clip(self._w[lay.u[0]], st.torque_min, st.torque_max))
             plan = self._w
         else:
             torque = fallback_torque(st, self._w, u_prev)
             self._w = w_bar if self._w is not None else None
-            self._z = None
+            self._z = self._y = None
             self._rho = None
             plan = w_bar
         return StepResult(torque, found, status, time.perf_counter() - t0, iterations, plan)
+
+    def _solve_qpsolvers(self, shift_guess):
+        """The QP by ``qpsolvers.solve_problem``: (x, y, info, solved)."""
+        Problem, solve_problem = self._qpsolvers
+        P, q, G, h, A, b = self._qp
+        init = None
+        if self._z is not None:
+            init = self._z[self._shift] if shift_guess else self._z
+        options = self.options if self._rho is None else {**self.options, "rho": self._rho}
+        sol = solve_problem(Problem(P, q, G, h, A, b), solver="osqp", initvals=init, **options)
+        return sol.x, None, sol.extras["info"], bool(sol.found)
+
+    def _solve_osqp(self, shift_guess):
+        """The QP by the persistent OSQP solver: (x, y, info, solved)."""
+        qp = self._osqp
+        qp.load()
+        x = y = None
+        if self._z is not None:
+            x = self._z[self._shift] if shift_guess else self._z
+            y = self._y[qp.dual_shift] if shift_guess else self._y
+        res, solved = qp.solve(self._qp[0], self._qp[1], x, y)
+        return res.x, res.y, res.info, bool(solved)
