@@ -287,6 +287,24 @@ def test_wheel_forces_match_reference_braking_sign_change_thin_layers():
     _assert_accurate(_sign_change_cases(40, seed=11), "braking sign change, thin layers (40)")
 
 
+def test_symbolic_root_layout_matches_reference_wherever_theta_m_lies():
+    """The symbolic "braking_root" function (the general layout for states with a sign
+    change of j, used by NLPs whose sinkage moves theta_m across the theta_j layers)
+    must hold 1e-9 for every position of theta_m, not only where the engine uses it."""
+    from tracopt.contact import force_function
+
+    f = force_function("braking_root")
+    cases = _sign_change_cases(40, seed=11) + _sign_change_cases(20, seed=13)
+    worst = 0.0
+    for case in cases:
+        soil = _soil(case)
+        dp, fz, t = (float(v) for v in f(case.sinkage, case.s, case.r, case.b,
+                                         soil.parameter_vector())[:3])
+        worst = max(worst, *_errors(dp, fz, t, _reference(case)))
+    print(f"symbolic braking_root layout: {len(cases)} points, max relative error {worst:.3e}")
+    assert worst <= RTOL
+
+
 @pytest.mark.slow
 def test_wheel_forces_match_reference_braking_sign_change_thin_layers_full():
     """As above, 400 points."""

@@ -84,8 +84,8 @@ BRAKING_QUADRATURE = QuadratureOptions(rear=20, front=20, layer=24, entry_layer=
 #: Node counts of the braking layouts (see :func:`layout_function`); None is the general
 #: layout that decides between them symbolically.
 BRAKING_QUADRATURES = {
-    None: QuadratureOptions(rear=20, front=20, layer=28, entry_layer=48),
-    "root": QuadratureOptions(rear=20, front=20, layer=20, entry_layer=40),
+    None: QuadratureOptions(rear=20, front=20, layer=32, entry_layer=48),
+    "root": QuadratureOptions(rear=20, front=20, layer=32, entry_layer=48),
     "noroot": QuadratureOptions(rear=24, front=24, layer=24, entry_layer=36),
     "root_left": QuadratureOptions(rear=20, front=16, layer=30, entry_layer=36),
     "root_right": QuadratureOptions(rear=20, front=20, layer=28, entry_layer=40),
