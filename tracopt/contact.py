@@ -304,6 +304,11 @@ def _braking_geometry(theta_f, slip, radius, modulus):
     return u, theta, alpha_j, ext_lo, ext_hi
 
 
+def _has_interior_zero(theta_f, u):
+    """SX form of :func:`braking_has_interior_zero`, with u = 1 + s already floored."""
+    return ca.logic_and(u * theta_f - ca.sin(theta_f) < 0, ca.cos(theta_f) - u < 0)
+
+
 #: Layouts of the braking branch, by the code that :func:`layout_function` returns.
 BRAKING_LAYOUTS = ("root", "noroot", "root_left", "root_right")
 
@@ -323,7 +328,7 @@ def layout_function() -> ca.Function:
     theta_f = st.entry_angle(h, r)
     theta_m = st.max_stress_angle(theta_f, s, p[6], p[7])
     u, root, _, ext_lo, ext_hi = _braking_geometry(theta_f, s, r, p[5])
-    zero = ca.logic_and(u * theta_f - ca.sin(theta_f) < 0, ca.cos(theta_f) - u < 0)
+    zero = _has_interior_zero(theta_f, u)
     gap = LAYOUT_CLEARANCE * theta_f
     code = ca.if_else(zero, ca.if_else(theta_m < root - ext_lo - gap, 2,
                                        ca.if_else(theta_m > root + ext_hi + gap, 3, 0)), 1)
@@ -345,7 +350,7 @@ def _braking(theta_f, theta_m, slip, radius, modulus, stresses, q, layout=None):
         g = st.braking_residual(depth_front, u - 1, sin_difference)
         return st.shear_function_braking(radius, g, u - 1, modulus)
 
-    exists = ca.logic_and(u * theta_f - ca.sin(theta_f) < 0, ca.cos(theta_f) - u < 0)
+    exists = _has_interior_zero(theta_f, u)
     if layout is not None:
         exists = layout != "noroot"
     o_s, o_i = q.singular_order, q.interior_order
