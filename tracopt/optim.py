@@ -25,8 +25,11 @@ Every NLP of tracopt (tractive limits, c3*, wheel design, soil estimation, NMPC)
     input replaced by the fallback torque.
 
 * :func:`solve`: one call of a built solver, its status read and checked, the
-  result as a :class:`Solution`; an interrupt (Ctrl-C) that IPOPT caught is raised
-  again as ``KeyboardInterrupt`` instead of being returned as a failed status;
+  result as a :class:`Solution`; an interrupt (Ctrl-C, or SIGTERM under the command
+  line) stops the program instead of becoming a failed status: the call runs under
+  :func:`tracopt.common.interrupts.deferred`, so that the signal is held while IPOPT
+  runs (CasADi would catch it inside IPOPT and return ``NonIpopt_Exception_Thrown``)
+  and raised as ``KeyboardInterrupt`` when the call returns;
 * :func:`multistart`: the same NLP from several starts, the best converged one kept;
 * :func:`grid_maxima`: the local maxima of values on a grid (ends included), the
   starts of the multi-starts over slip.
@@ -46,6 +49,8 @@ from typing import Callable, Iterable
 
 import casadi as ca
 import numpy as np
+
+from .common import interrupts
 
 #: IPOPT return statuses that count as converged, per rule (see the module notes).
 CONVERGED = {
@@ -174,9 +179,10 @@ def solve(solver: ca.Function, rule: str = "acceptable", **arguments) -> Solutio
     Raises
     ------
     KeyboardInterrupt
-        If IPOPT stopped because of a user interrupt (CasADi catches Ctrl-C inside
-        the solver and returns a status; it must stop the program, not become a
-        failed result).
+        If a Ctrl-C (or, under the command line, SIGTERM) arrived during the call:
+        held while IPOPT runs, raised when it returns
+        (:func:`tracopt.common.interrupts.deferred`; CasADi would otherwise catch it
+        inside the solver and return a failed status).
 
     Examples
     --------
@@ -189,7 +195,8 @@ def solve(solver: ca.Function, rule: str = "acceptable", **arguments) -> Solutio
     """
     t0 = time.perf_counter()
     try:
-        sol = solver(**arguments)
+        with interrupts.deferred():  # a signal is held while IPOPT runs, raised after
+            sol = solver(**arguments)
     except RuntimeError as exc:  # error_on_fail is off: only CasADi's own errors land here
         if "KeyboardInterrupt" in str(exc):
             raise KeyboardInterrupt from exc
@@ -199,6 +206,7 @@ def solve(solver: ca.Function, rule: str = "acceptable", **arguments) -> Solutio
     status = str(stats.get("return_status", "unknown"))
     if status in INTERRUPTED and _interrupted(stats):
         raise KeyboardInterrupt
+    interrupts.check()  # one a library swallowed before this call
     vec = {k: np.asarray(sol[k], float).ravel() if k in sol else np.zeros(0)
            for k in ("x", "g", "lam_x", "lam_g", "lam_p")}
     return Solution(vec["x"], float(np.asarray(sol["f"]).ravel()[0]), vec["g"], vec["lam_x"],

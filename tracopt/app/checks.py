@@ -18,7 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..common.errors import InputError
+from ..common.errors import InputError, WorkLimitError
+from ..common.work import DEFAULT_MAX_POINTS, HOW
 from ..model import soils
 from ..model.soil import Soil
 from ..model.wheel import Wheel
@@ -75,6 +76,11 @@ class Validator:
     ----------
     origin : str
         The file (as given) or ``"<string>"``: the start of every message.
+    max_points : int, optional
+        The file's work limit (``[limits] max_points``); a grid ``{start, stop, num}``
+        may not have more points than it (default: the largest default of
+        :data:`tracopt.common.work.DEFAULT_MAX_POINTS`), so that no grid is allocated
+        that the work limit refuses anyway.
 
     Examples
     --------
@@ -87,8 +93,9 @@ class Validator:
     tracopt.app.checks.ProblemError: x.toml: [wheel] radius must be a number, got 'big'
     """
 
-    def __init__(self, origin: str):
+    def __init__(self, origin: str, max_points: int | None = None):
         self.origin = origin
+        self.max_points = max_points
 
     def fail(self, reason: str):
         """Raise the ProblemError ``origin: reason``."""
@@ -151,6 +158,10 @@ class Validator:
             start = self.number(value["start"], f"{name}.start")
             stop = self.number(value["stop"], f"{name}.stop")
             num = self.integer(value["num"], f"{name}.num")
+            limit = self.max_points or max(DEFAULT_MAX_POINTS.values())
+            if num > limit:
+                raise WorkLimitError(f"{self.origin}: {name}.num = {num:,} is more than the "
+                                     f"work limit of {limit:,} points: {HOW['file']}")
             spacing = value.get("spacing", "linear")
             if spacing not in ("linear", "log"):
                 self.fail(f"{name}.spacing must be 'linear' or 'log', got {spacing!r}")

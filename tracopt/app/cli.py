@@ -2,20 +2,28 @@
 
 A :class:`tracopt.common.errors.TracoptError` — a bad argument (:class:`UsageError`), a
 bad value or file (``InputError``), a computation without a trustworthy result
-(``SolverError``) — prints one line ``tracopt: error: ...`` naming the value and what is
-allowed, and exits with status 2 (no traceback). Any other exception is a bug in
-tracopt: it propagates with its traceback (exit status 1 from Python).
+(``SolverError``), an output folder that cannot be written (``OutputError``), a request
+beyond the work limit (``WorkLimitError``) — prints one line ``tracopt: error: ...``
+naming the value and what is allowed, and exits with status 2 (no traceback). Ctrl-C,
+SIGTERM and SIGHUP stop the command (:mod:`tracopt.common.interrupts`): the exit status
+is 128 + the signal's number (130, 143, 129) and the output folders are left as they
+were. Any other exception is a bug in tracopt: it propagates with its traceback (exit
+status 1 from Python). ``--json`` prints strict JSON (``null`` for NaN and infinities).
+docs/errors.md has the details.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import re
 import sys
 
 import numpy as np
 
+from ..common import interrupts
 from ..common.errors import InputError, TracoptError
+from ..common.io import json_text
+from ..common.work import check_work, max_points_value
 from ..model import soils
 from ..model.soil import Soil
 from ..model.wheel import Wheel
@@ -35,11 +43,56 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _floats(text: str) -> list[float]:
+    """'0.1,-0.5' -> [0.1, -0.5]; an empty list or an empty item is refused."""
+    items = [x.strip() for x in text.split(",")]
     try:
-        return [float(x) for x in text.split(",") if x.strip()]
+        if not all(items):
+            raise ValueError
+        return [float(x) for x in items]
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number or comma-separated numbers, "
                                          f"got {text!r}") from None
+
+
+def _count(text: str) -> int:
+    """A work limit: an integer >= 1, also written like 1e7."""
+    try:
+        return max_points_value(float(text) if any(c in text for c in ".eE") else int(text))
+    except (ValueError, OverflowError):
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+
+
+#: A value that starts like a negative number (argparse would take it for an option).
+_NEGATIVE = re.compile(r"^-(\d|\.\d|inf|nan)", re.IGNORECASE)
+
+
+def join_negative_values(argv: list[str]) -> list[str]:
+    """``['--slip', '-0.5,0.5']`` -> ``['--slip=-0.5,0.5']``: negative values of options.
+
+    argparse takes ``-0.5,0.5`` or ``-1e-3`` for an option (only plain negative numbers
+    like ``-0.5`` are recognised); joined to their option they are values.
+
+    Examples
+    --------
+    >>> join_negative_values(["forces", "--slip", "-1e-3", "--sinkage", "0.01"])
+    ['forces', '--slip=-1e-3', '--sinkage', '0.01']
+    """
+    out, i = [], 0
+    while i < len(argv):
+        a = argv[i]
+        if (a.startswith("--") and a != "--" and "=" not in a and i + 1 < len(argv)
+                and _NEGATIVE.match(argv[i + 1])):
+            out.append(f"{a}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(a)
+            i += 1
+    return out
+
+
+def _add_max_points(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--max-points", type=_count, default=None,
+                   help=f"work limit: the most {what} (default in docs/errors.md)")
 
 
 def _add_wheel_soil(p: argparse.ArgumentParser) -> None:
@@ -71,10 +124,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="sinkage h [m], one value or comma-separated")
     p.add_argument("--slip", type=_floats, required=True,
                    help="slip s in [-1, 1], one value or comma-separated")
+    _add_max_points(p, "states (sinkage x slip), 10^7")
     p = sub.add_parser("sinkage", help="sinkage at which the wheel carries a load")
     _add_wheel_soil(p)
     p.add_argument("--load", type=_floats, required=True, help="wheel load W [N]")
     p.add_argument("--slip", type=_floats, required=True, help="slip s in [-1, 1]")
+    _add_max_points(p, "states (load x slip), 10^6")
     p = sub.add_parser("soils", help="list the built-in soils")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p = sub.add_parser("report", help="the main job: analysis of the bundled soils")
@@ -85,6 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None,
                    help="output folder (default: [output] dir of the file)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    _add_max_points(p, "points of the problem (overrides its [limits] max_points)")
     _add_fit(sub)
     return parser
 
@@ -135,6 +191,7 @@ def _add_fit(sub) -> None:
                    help="external resistance of the vehicle [N] (0)")
     p.add_argument("--out", default=None, help="write figures, CSV and summary here")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    _add_max_points(p, "starts x data rows, 10^6")
 
 
 def _soil(args):
@@ -154,8 +211,10 @@ def _table(headers: list[str], rows: list[list]) -> str:
 
 def _cmd_forces(args) -> int:
     wheel, soil = Wheel(args.radius, args.width), _soil(args)
+    check_work("forces", len(args.sinkage) * len(args.slip), args.max_points, how="cli",
+               what=f"--sinkage x --slip ({len(args.sinkage)} x {len(args.slip)})")
     h, s = np.meshgrid(np.asarray(args.sinkage), np.asarray(args.slip), indexing="ij")
-    res = wheel_forces(wheel, soil, h.ravel(), s.ravel())
+    res = wheel_forces(wheel, soil, h.ravel(), s.ravel(), max_points=args.max_points)
     rows = [dict(sinkage=float(a), sinkage_ratio=float(a / wheel.radius), slip=float(b),
                  drawbar_pull=float(c), vertical_force=float(d), torque=float(e),
                  entry_angle_deg=float(np.degrees(f)), max_stress_angle_deg=float(np.degrees(g)))
@@ -163,8 +222,8 @@ def _cmd_forces(args) -> int:
                                            res.vertical_force, res.torque, res.entry_angle,
                                            res.max_stress_angle)]
     if args.json:
-        print(json.dumps({"soil": soil.name, "radius": wheel.radius, "width": wheel.width,
-                          "states": rows}, indent=2))
+        print(json_text({"soil": soil.name, "radius": wheel.radius, "width": wheel.width,
+                         "states": rows}))
     else:
         print(f"soil {soil.name or args.soil}, wheel r = {wheel.radius:g} m, b = {wheel.width:g} m")
         print(_table(["h [m]", "h/r", "s", "DP [N]", "Fz [N]", "T [N m]", "theta_f [deg]",
@@ -174,15 +233,17 @@ def _cmd_forces(args) -> int:
 
 def _cmd_sinkage(args) -> int:
     wheel, soil = Wheel(args.radius, args.width), _soil(args)
+    check_work("sinkage", len(args.load) * len(args.slip), args.max_points, how="cli",
+               what=f"--load x --slip ({len(args.load)} x {len(args.slip)})")
     w, s = np.meshgrid(np.asarray(args.load), np.asarray(args.slip), indexing="ij")
     h = sinkage_for_load(wheel, soil, w.ravel(), s.ravel())
-    res = wheel_forces(wheel, soil, h, s.ravel())
+    res = wheel_forces(wheel, soil, h, s.ravel(), max_points=args.max_points)
     rows = [dict(load=float(a), slip=float(b), sinkage=float(c), sinkage_ratio=float(c / wheel.radius),
                  drawbar_pull=float(d), torque=float(e))
             for a, b, c, d, e in zip(w.ravel(), s.ravel(), h, res.drawbar_pull, res.torque)]
     if args.json:
-        print(json.dumps({"soil": soil.name, "radius": wheel.radius, "width": wheel.width,
-                          "states": rows}, indent=2))
+        print(json_text({"soil": soil.name, "radius": wheel.radius, "width": wheel.width,
+                         "states": rows}))
     else:
         print(f"soil {soil.name or args.soil}, wheel r = {wheel.radius:g} m, b = {wheel.width:g} m")
         print(_table(["W [N]", "s", "h [m]", "h/r", "DP [N]", "T [N m]"],
@@ -193,7 +254,7 @@ def _cmd_sinkage(args) -> int:
 def _cmd_soils(args) -> int:
     rows = soils.table()
     if args.json:
-        print(json.dumps(rows, indent=2))
+        print(json_text(rows))
         return 0
     print(_table(["name", "n", "k_c", "k_phi", "c [Pa]", "phi [deg]", "K [m]", "c1", "c2"],
                  [[r["name"], r["n"], r["k_c"], r["k_phi"], r["cohesion"], r["friction_angle"],
@@ -207,7 +268,7 @@ def _cmd_report(args) -> int:
 
     summary = write_report(args.out)
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(json_text(summary))
     else:
         print(summary["text"])
     return 0
@@ -217,12 +278,9 @@ def _cmd_run(args) -> int:
     from .problems import load_problem
     from .runner import solve  # matplotlib only when needed
 
-    problem = load_problem(args.file)
-    try:
-        result = solve(problem, out=args.out)
-    except OSError as exc:  # e.g. an output folder that cannot be written
-        raise InputError(f"{args.file}: cannot write the results: {exc}") from None
-    print(json.dumps(result.summary, indent=2) if args.json else result.text)
+    problem = load_problem(args.file, max_points=args.max_points)
+    result = solve(problem, out=args.out)  # an unwritable folder: OutputError
+    print(json_text(result.summary) if args.json else result.text)
     return 0
 
 
@@ -240,12 +298,10 @@ def _cmd_fit(args) -> int:
         overrides=overrides, sinkage=args.sinkage, starts=args.starts, seed=args.seed,
         on_bad_row=args.on_bad_row, noise=args.noise, bounds=bounds,
         residuals=[x.strip() for x in args.residuals.split(",")] if args.residuals else None,
-        vehicle_loads=args.vehicle_loads, resistance=args.resistance)
-    try:
-        text, summary = fit_problem.run(problem, args.out)
-    except OSError as exc:
-        raise InputError(f"cannot write the results: {exc}") from None
-    print(json.dumps(summary, indent=2) if args.json else text)
+        vehicle_loads=args.vehicle_loads, resistance=args.resistance,
+        max_points=args.max_points)
+    text, summary = fit_problem.run(problem, args.out)  # an unwritable folder: OutputError
+    print(json_text(summary) if args.json else text)
     return 0
 
 
@@ -265,8 +321,9 @@ def main(argv: list[str] | None = None) -> int:
     -------
     int
         0 on success; 2 for a :class:`tracopt.common.errors.TracoptError`, printed as
-        one line ``tracopt: error: ...`` on stderr; 130 on an interrupt. Any other
-        exception is a bug and propagates with its traceback.
+        one line ``tracopt: error: ...`` on stderr; 128 + the signal's number when
+        SIGINT (130), SIGTERM (143) or SIGHUP (129) stopped it, the output folders as
+        they were. Any other exception is a bug and propagates with its traceback.
 
     Examples
     --------
@@ -279,18 +336,33 @@ def main(argv: list[str] | None = None) -> int:
     >>> main(["forces", "--sinkage", "0.2", "--slip", "0.5"])  # h > r: one line on stderr
     2
     """
+    argv = sys.argv[1:] if argv is None else [str(a) for a in argv]
+    with interrupts.handled():  # SIGINT, SIGTERM, SIGHUP: unwind, clean up, 128 + signal
+        try:
+            args = build_parser().parse_args(join_negative_values(argv))
+            status = _COMMANDS[args.command](args)
+            interrupts.check()  # a signal some library swallowed: still an interrupt
+            return status
+        except TracoptError as exc:  # the user's to fix; anything else is a bug: traceback
+            msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            print(f"tracopt: error: {msg}", file=sys.stderr)
+            return 2
+        except BrokenPipeError:  # e.g. piped into head
+            sys.stderr.close()
+            return 0
+        except KeyboardInterrupt as exc:  # Ctrl-C or a termination signal
+            status = interrupts.exit_status(exc)
+            print(f"tracopt: stopped by {_signal_name(status - 128)}", file=sys.stderr)
+            return status
+
+
+def _signal_name(signum: int) -> str:
+    import signal
+
     try:
-        args = build_parser().parse_args(argv)
-        return _COMMANDS[args.command](args)
-    except TracoptError as exc:  # the user's to fix; anything else is a bug: traceback
-        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        print(f"tracopt: error: {msg}", file=sys.stderr)
-        return 2
-    except BrokenPipeError:  # e.g. piped into head
-        sys.stderr.close()
-        return 0
-    except KeyboardInterrupt:  # pragma: no cover
-        return 130
+        return signal.Signals(signum).name
+    except ValueError:  # pragma: no cover
+        return f"signal {signum}"
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -29,12 +29,14 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
+from ..common.errors import InputError
+from ..common.work import max_points_value
 from ..model.wheel import Wheel
 from .checks import ProblemError, SoilSpec, Validator, did_you_mean, parse_soil, parse_wheel
 
 __all__ = ["KINDS", "PLUGIN_KINDS", "ForcesProblem", "LimitProblem", "Output", "Problem",
            "ProblemError", "ReportProblem", "SinkageProblem", "SoilSpec", "Solved",
-           "SurfaceProblem", "load_problem", "parse_problem", "plugin_module"]
+           "SurfaceProblem", "Work", "load_problem", "parse_problem", "plugin_module"]
 
 #: Problem kinds -> (sections required besides [output], result formats allowed).
 KINDS = {
@@ -52,7 +54,7 @@ PLUGIN_KINDS = {
     "design": "tracopt.app.kinds.design",
     "fit": "tracopt.app.kinds.fit",
 }
-_TOP = ("kind", "title", "description", "output")
+_TOP = ("kind", "title", "description", "output", "limits")
 _SURFACE_AXES = ("friction_angle", "shear_deformation_modulus", "cohesion", "n")
 
 
@@ -70,13 +72,19 @@ class Output:
 
 @dataclass(frozen=True)
 class Problem:
-    """Fields shared by every kind."""
+    """Fields shared by every kind.
+
+    ``max_points`` is the work limit of the file (``[limits] max_points``, or
+    ``tracopt run --max-points``), None for the default of its kind
+    (:mod:`tracopt.common.work`).
+    """
 
     kind: str
     origin: str
     title: str
     description: str
     output: Output
+    max_points: int | None
 
 
 @dataclass(frozen=True)
@@ -157,17 +165,39 @@ class Solved:
         object.__setattr__(self, "files", tuple(self.files))
 
 
+@dataclass(frozen=True)
+class Work:
+    """The size of a problem, checked against its work limit before it is solved.
+
+    Attributes
+    ----------
+    kind : str
+        A key of :data:`tracopt.common.work.DEFAULT_MAX_POINTS` (what a point is).
+    points : int
+    what : str
+        The request in words, for the message (e.g. ``"[surface] 20 x 20 x 20"``).
+    """
+
+    kind: str
+    points: int
+    what: str
+
+
 # ---------------------------------------------------------------------------------------
 # parsing and validation
 # ---------------------------------------------------------------------------------------
 
-def load_problem(path) -> Problem:
+def load_problem(path, *, max_points: int | None = None) -> Problem:
     r"""Read and validate a problem file.
 
     Parameters
     ----------
     path : str or os.PathLike
-        A TOML file in the schema of ``docs/problems.md``.
+        A TOML file in the schema of ``docs/problems.md`` (UTF-8, with or without a
+        byte order mark).
+    max_points : int, optional
+        Work limit, instead of the file's ``[limits] max_points``
+        (``tracopt run --max-points``).
 
     Returns
     -------
@@ -198,15 +228,23 @@ def load_problem(path) -> Problem:
     except OSError as exc:
         raise ProblemError(origin, f"cannot read the problem file: {exc.strerror or exc}") from None
     try:
-        table = tomllib.loads(data.decode("utf-8"))
+        table = tomllib.loads(data.decode("utf-8-sig"))  # a byte order mark is not TOML
     except UnicodeDecodeError:
         raise ProblemError(origin, "not a UTF-8 text file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ProblemError(origin, f"invalid TOML: {exc}") from None
-    return parse_problem(table, origin)
+    except RecursionError:  # tomllib recurses once per level of nested arrays or tables
+        raise ProblemError(origin, "invalid TOML: arrays or tables nested too deeply") from None
+    if max_points is not None:
+        try:
+            max_points = max_points_value(max_points)
+        except InputError as exc:
+            raise ProblemError(origin, f"--max-points: {exc}") from None
+    return parse_problem(table, origin, max_points=max_points)
 
 
-def parse_problem(table: dict, origin: str = "<string>") -> Problem:
+def parse_problem(table: dict, origin: str = "<string>", *,
+                  max_points: int | None = None) -> Problem:
     """Validate a problem already parsed from TOML (a dict); see :func:`load_problem`.
 
     Parameters
@@ -215,6 +253,8 @@ def parse_problem(table: dict, origin: str = "<string>") -> Problem:
         The problem as ``tomllib.loads`` returns it.
     origin : str
         Where it comes from (a file name): the start of every error message.
+    max_points : int, optional
+        Work limit, instead of the table's ``[limits] max_points``.
 
     Returns
     -------
@@ -242,10 +282,10 @@ def parse_problem(table: dict, origin: str = "<string>") -> Problem:
     err = Validator(origin)
     if not isinstance(table, dict):
         err.fail("a problem must be a TOML table")
-    if "kind" not in table:
-        err.fail(f"missing key 'kind'; allowed: {_names(KINDS)}")
-    kind = table["kind"]
     every = {**KINDS, **PLUGIN_KINDS}
+    if "kind" not in table:
+        err.fail(f"missing key 'kind'; allowed: {_names(every)}")
+    kind = table["kind"]
     if not isinstance(kind, str) or kind not in every:
         err.fail(f"kind must be one of {_names(every)}, got {kind!r}"
                  + did_you_mean(kind, every))
@@ -261,10 +301,14 @@ def parse_problem(table: dict, origin: str = "<string>") -> Problem:
     for key in required:
         if key not in table:
             err.fail(f"missing section [{key}] (kind {kind!r} needs {_sections(required)})")
+    if max_points is None:
+        max_points = _limits(err, table.get("limits", {}))
+    err.max_points = max_points
     common = {"kind": kind, "origin": origin,
               "title": err.text(table, "title", "top level"),
               "description": err.text(table, "description", "top level"),
-              "output": _output(err, table.get("output", {}), kind, formats, origin)}
+              "output": _output(err, table.get("output", {}), kind, formats, origin),
+              "max_points": max_points}
     if plugin is not None:
         return plugin.parse(err, table, common)
     if kind == "report":
@@ -278,6 +322,19 @@ def parse_problem(table: dict, origin: str = "<string>") -> Problem:
     if kind == "forces":
         return _forces(err, err.section(table, "forces"), wheel, soil, common)
     return _sinkage(err, err.section(table, "sinkage"), wheel, soil, common)
+
+
+def _limits(err: Validator, sec) -> int | None:
+    """The ``[limits]`` table: ``max_points``, the work limit (docs/errors.md)."""
+    if not isinstance(sec, dict):
+        err.fail(f"limits must be a table [limits], got {sec!r}")
+    err.keys(sec, "[limits]", ("max_points",))
+    if "max_points" not in sec:
+        return None
+    try:
+        return max_points_value(sec["max_points"], "[limits] max_points")
+    except InputError as exc:
+        err.fail(str(exc))
 
 
 def _names(keys) -> str:

@@ -1,9 +1,11 @@
 """Solving a parsed problem and writing its results (``tracopt run``).
 
-:func:`solve` takes a problem of :func:`tracopt.app.problems.load_problem`, calls the
-solver of its kind (the built-in kinds here, the others in :mod:`tracopt.app.kinds`),
-and only when everything is computed writes the files, each whole or not at all, and
-``summary.json`` last: a folder with a ``summary.json`` holds a complete run. The
+:func:`solve` takes a problem of :func:`tracopt.app.problems.load_problem`, checks its size
+against the work limit (:func:`work`), calls the solver of its kind (the built-in kinds
+here, the others in :mod:`tracopt.app.kinds`), and only when everything is computed
+writes the files into a temporary folder, ``summary.json`` last, which then replaces the
+output folder (:func:`tracopt.common.io.output_folder`): the folder holds the previous
+results or the new ones, never a mix, also when the run is interrupted. The
 solvers call only the public API (:func:`tracopt.tractive_limit`,
 :func:`tracopt.limit_surface`, :func:`tracopt.wheel_forces`,
 :func:`tracopt.sinkage_for_load`, :func:`tracopt.app.report.write_report`).
@@ -18,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..common.errors import InputError
+from ..common.errors import InputError, OutputError, SolverError, WorkLimitError
 from ..common.io import (
     atomic_savefig,
     atomic_write_bytes,
@@ -26,7 +28,9 @@ from ..common.io import (
     atomic_write_text,
     csv_text,
     jsonable,
+    output_folder,
 )
+from ..common.work import check_work
 from ..limits.surface import limit_surface
 from ..limits.tractive import TractiveLimitError, tractive_limit
 from ..numeric.forces import wheel_forces
@@ -41,10 +45,11 @@ from .problems import (
     SinkageProblem,
     Solved,
     SurfaceProblem,
+    Work,
     plugin_module,
 )
 
-__all__ = ["RunResult", "solve"]
+__all__ = ["RunResult", "solve", "work"]
 
 
 @dataclass(frozen=True)
@@ -96,10 +101,14 @@ def solve(problem: Problem, out=None, *, progress: bool | None = None) -> RunRes
     ProblemError
         A value the model rejects (an InputError, e.g. a load the wheel cannot carry),
         named with the problem's file.
-    tracopt.TractiveLimitError
-        A tractive limit that does not exist or could not be certified (``.status``).
-    OSError
-        The results cannot be written; files already complete stay, none is partial.
+    tracopt.common.errors.WorkLimitError
+        The problem is bigger than its work limit (:func:`work`), before anything is
+        computed.
+    tracopt.common.errors.SolverError
+        A failed computation, e.g. a tractive limit that does not exist or could not be
+        certified (``.status``), its message starting with the problem's file.
+    tracopt.common.errors.OutputError
+        The results cannot be written; the output folder is left as it was.
 
     Examples
     --------
@@ -120,32 +129,89 @@ def solve(problem: Problem, out=None, *, progress: bool | None = None) -> RunRes
     head = {"problem": problem.origin, "kind": problem.kind, "title": problem.title,
             "out": str(out)}
     plugin = plugin_module(problem.kind)
-    if isinstance(problem, ReportProblem):
-        from .report import write_report  # matplotlib only when needed
-
-        rep = write_report(out, progress=progress)  # writes its files itself
-        solved = Solved(rep, {}, {k: v for k, v in rep.items() if k != "text"}, (rep["text"],))
-        names = list(rep["files"])
-    else:
-        solver = plugin.solve if plugin is not None else _SOLVERS[type(problem)]
+    size = work(problem)
+    if size is not None:
         try:
-            solved = solver(problem, progress)
-        except ProblemError:
-            raise
-        except InputError as exc:  # e.g. LoadNotCarriedError: the file asked for it
-            raise ProblemError(problem.origin, str(exc)) from exc
-        names = []
-    for name, write in solved.files:  # everything is computed: now write, each file whole
-        write(out / name)
-        names.append(name)
-    names.append("summary.json")
-    top = solved.results if plugin is not None else {}
-    summary = jsonable({**head, "files": names, "inputs": solved.inputs,
-                        "results": solved.results, **top})
-    atomic_write_json(out / "summary.json", summary)
+            check_work(size.kind, size.points, problem.max_points, what=size.what, how="file")
+        except WorkLimitError as exc:
+            raise WorkLimitError(f"{problem.origin}: {exc}") from None
+    with output_folder(out) as folder:  # replaces ``out`` when everything is written
+        if isinstance(problem, ReportProblem):
+            from .report import write_report  # matplotlib only when needed
+
+            rep = write_report(out, progress=progress)  # into ``folder`` (nested, see io)
+            solved = Solved(rep, {}, {k: v for k, v in rep.items() if k != "text"},
+                            (rep["text"],))
+            names = list(rep["files"])
+        else:
+            solver = plugin.solve if plugin is not None else _SOLVERS[type(problem)]
+            try:
+                solved = solver(problem, progress)
+            except (ProblemError, OutputError, WorkLimitError):  # named already
+                raise
+            except InputError as exc:  # e.g. LoadNotCarriedError: the file asked for it
+                raise ProblemError(problem.origin, str(exc)) from exc
+            except SolverError as exc:  # e.g. no tractive limit: name the file
+                named = _named(exc, problem.origin)
+                if named is exc:
+                    raise
+                raise named from exc
+            names = []
+        for name, write in solved.files:  # everything is computed: now write, each whole
+            write(folder / name)
+            names.append(name)
+        names.append("summary.json")
+        top = solved.results if plugin is not None else {}
+        summary = jsonable({**head, "files": names, "inputs": solved.inputs,
+                            "results": solved.results, **top})
+        atomic_write_json(folder / "summary.json", summary)
     label = problem.title or f"{problem.kind} problem {problem.origin}"
     text = "\n".join([f"{label}\nresults in {out}/ ({', '.join(names)})", *solved.lines])
     return RunResult(problem, out, tuple(names), summary, text, solved.data)
+
+
+def work(problem: Problem) -> Work | None:
+    """The size of ``problem`` for its work limit (None: a kind without a bound).
+
+    Built-in kinds: forces and sinkage count their grid states, limit and
+    limit-surface their tractive limits; a kind of :mod:`tracopt.app.kinds` gives its
+    own with an optional ``work(problem)``.
+
+    Examples
+    --------
+    >>> from tracopt.app.problems import parse_problem
+    >>> p = parse_problem({"kind": "forces", "wheel": {"radius": 0.1, "width": 0.1},
+    ...                    "soil": {"name": "lunar"},
+    ...                    "forces": {"sinkage_ratio": [0.1, 0.2], "slip": [0.0, 0.5, 1.0]}})
+    >>> work(p)
+    Work(kind='forces', points=6, what='[forces] sinkage x slip (2 x 3)')
+    """
+    if isinstance(problem, ForcesProblem):
+        return Work("forces", len(problem.sinkage) * len(problem.slip),
+                    f"[forces] sinkage x slip ({len(problem.sinkage)} x {len(problem.slip)})")
+    if isinstance(problem, SinkageProblem):
+        return Work("sinkage", len(problem.load) * len(problem.slip),
+                    f"[sinkage] load x slip ({len(problem.load)} x {len(problem.slip)})")
+    if isinstance(problem, SurfaceProblem):
+        sizes = [len(v) for _, v in problem.axes]
+        return Work("surface", math.prod(sizes),
+                    f"[surface] {' x '.join(k for k, _ in problem.axes)} "
+                    f"({' x '.join(map(str, sizes))})")
+    if isinstance(problem, LimitProblem):
+        return Work("surface", len(problem.slips), f"[limit] ({len(problem.slips)} entries)")
+    plugin = plugin_module(problem.kind)
+    size = getattr(plugin, "work", None)
+    return size(problem) if size is not None else None
+
+
+def _named(exc: SolverError, origin: str) -> SolverError:
+    """``exc`` with its message starting with the problem's file (same class, status)."""
+    if str(exc).startswith(f"{origin}:"):
+        return exc
+    try:
+        return type(exc)(f"{origin}: {exc}", exc.status)
+    except TypeError:  # a subclass with another constructor
+        return SolverError(f"{origin}: {exc}", exc.status)
 
 
 def _npz_writer(arrays: dict):

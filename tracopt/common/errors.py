@@ -9,8 +9,14 @@ tracopt and keeps its traceback.
 * :class:`InputError` (also a ``ValueError``): a value outside what is allowed; the
   message names the value and what is allowed, e.g. ``friction_angle must be in
   (0, 90) degrees, got 95``.
+  Subclasses here: :class:`OutputError` (an output folder or file that cannot be
+  written) and :class:`WorkLimitError` (a request beyond the work limit).
 * :class:`SolverError` (also a ``RuntimeError``): a computation that could not give a
   trustworthy number (a solver status, a failed certificate); it carries ``.status``.
+
+An interrupt (Ctrl-C, SIGTERM) is not an error: it is a ``KeyboardInterrupt``
+(:class:`tracopt.common.interrupts.Interrupted`); the command line exits with status
+128 + the signal's number. docs/errors.md has the whole picture.
 """
 
 from __future__ import annotations
@@ -22,6 +28,15 @@ class TracoptError(Exception):
 
 class InputError(TracoptError, ValueError):
     """A value that is not allowed; the message names it and what is allowed."""
+
+
+class OutputError(InputError):
+    """An output folder or file that cannot be written; the message names it and why."""
+
+
+class WorkLimitError(InputError):
+    """A request larger than the work limit; the message gives its size and how to raise
+    the limit (:mod:`tracopt.common.work`)."""
 
 
 class SolverError(TracoptError, RuntimeError):

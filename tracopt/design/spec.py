@@ -102,7 +102,10 @@ class DesignSpec:
     drawbar_pull : float [N]
         Required drawbar pull, absolute part: DP >= drawbar_pull + drawbar_pull_fraction W.
     drawbar_pull_fraction : float [-]
-        Required drawbar pull as a fraction of W (a slope of angle a: sin a).
+        Required drawbar pull as a fraction of W (a slope of angle a: sin a). The
+        required DP, drawbar_pull + drawbar_pull_fraction W, must be >= 0: a wheel
+        allowed to pull less than nothing (DP < 0 at its slip) is past its tractive
+        limit, and its "optimum" would sit at the deepest sinkage allowed.
     torque_max : float [N m], optional
         T <= torque_max.
     power_max : float [W], optional
@@ -167,6 +170,12 @@ class DesignSpec:
         set_(self, "drawbar_pull", v.real("drawbar_pull", self.drawbar_pull))
         set_(self, "drawbar_pull_fraction",
              v.real("drawbar_pull_fraction", self.drawbar_pull_fraction))
+        if self.required_drawbar_pull < 0.0:
+            raise InputError(
+                f"the required drawbar pull drawbar_pull + drawbar_pull_fraction * load must "
+                f"be >= 0 N (a wheel with DP < 0 is past its tractive limit), got "
+                f"{self.drawbar_pull:g} + {self.drawbar_pull_fraction:g} * {self.load:g} = "
+                f"{self.required_drawbar_pull:g} N")
         set_(self, "torque_max", _optional_positive("torque_max", self.torque_max, " N m"))
         set_(self, "power_max", _optional_positive("power_max", self.power_max, " W"))
         set_(self, "mass_max", _optional_positive("mass_max", self.mass_max, " kg"))

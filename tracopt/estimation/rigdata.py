@@ -1,7 +1,8 @@
 """Single-wheel test data: the CSV format, its reader and the :class:`RigData` record.
 
-The format (docs/estimation.md): a UTF-8 CSV file, ``#`` comment lines and blank lines
-ignored, a header row of ``name [unit]`` cells, then one row per steady-state run (or
+The format (docs/estimation.md): a UTF-8 CSV file (a byte order mark is allowed),
+lines ended by ``\n``, ``\r\n`` or ``\r`` (other characters, such as a form feed,
+end no line), ``#`` comment lines and blank lines ignored, a header row of ``name [unit]`` cells, then one row per steady-state run (or
 per time sample of a run, with a ``run`` column naming the run). Columns:
 
 ==================  =====================  ===============================================
@@ -26,7 +27,9 @@ The slip comes from the ``slip`` column or, where it is absent, from ``velocity`
 Every other column is optional. An empty cell means "not measured in this row" (NaN).
 
 Bad rows: a row with the wrong number of cells, a cell that is not a number, a value
-out of range, or no slip or no DP at all, is a *bad row*. ``on_bad_row="error"`` (the
+out of range (forces, loads and torques beyond 1e9 N or N m in size, velocities beyond
+1e3 m/s, angular velocities beyond 1e5 rad/s: :data:`MAX_MAGNITUDE`), or no slip or no
+DP at all, is a *bad row*. ``on_bad_row="error"`` (the
 default) raises :class:`RigDataError` naming the file, the line and the reason;
 ``on_bad_row="skip"`` leaves the row out and records ``(line, reason)`` in
 :attr:`RigData.skipped`. No row is dropped silently: every data line of the file is
@@ -66,6 +69,10 @@ UNITS = {
 }
 #: Numeric columns of a :class:`RigData` (SI).
 QUANTITIES = tuple(UNITS)
+#: Largest magnitude of a value of a column (SI): beyond it a value is a unit or data
+#: error (a rail force of 1e308 N "fits exactly": its residual overflows).
+MAX_MAGNITUDE = {"drawbar_pull": 1e9, "rail_force": 1e9, "load": 1e9, "torque": 1e9,
+                 "velocity": 1e3, "angular_velocity": 1e5}
 #: Policies for bad rows.
 BAD_ROW_POLICIES = ("error", "skip")
 _HEADER = re.compile(r"^\s*([A-Za-z_]+)\s*(?:\[\s*([^\]]*?)\s*\])?\s*$")
@@ -258,6 +265,10 @@ def _range_problem(name: str, x: float, radius: float | None) -> str | None:
         return f"sinkage must be < the wheel radius {radius:g} m, got {x:g}"
     if name in ("velocity", "angular_velocity") and x < 0.0:
         return f"{name} must be >= 0, got {x:g}"
+    if name in MAX_MAGNITUDE and not abs(x) <= MAX_MAGNITUDE[name]:
+        unit = {"velocity": " m/s", "angular_velocity": " rad/s", "torque": " N m"}.get(name,
+                                                                                     " N")
+        return f"{name} must be at most {MAX_MAGNITUDE[name]:g}{unit} in size, got {x:g}"
     return None
 
 
@@ -355,9 +366,15 @@ def parse_rig_csv(text: str, *, radius: float | None = None, on_bad_row: str = "
         columns=tuple(names))
 
 
+#: What ends a line of a CSV file (``str.splitlines`` would also split at a form feed,
+#: U+2028 and others, and count lines differently from every editor).
+_LINE_END = re.compile(r"\r\n|\r|\n")
+
+
 def _records(text):
     """(line number, cells) of the non-blank, non-comment lines."""
-    for number, raw in enumerate(text.splitlines(), 1):
+    text = text[1:] if text.startswith("\ufeff") else text  # a byte order mark
+    for number, raw in enumerate(_LINE_END.split(text), 1):
         if not raw.strip() or raw.lstrip().startswith("#"):
             continue
         yield number, next(csv.reader([raw]))
@@ -437,7 +454,7 @@ def read_rig_data(path, *, radius: float | None = None, on_bad_row: str = "error
     """
     origin = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        text = Path(path).read_text(encoding="utf-8-sig")  # with or without a BOM
     except OSError as exc:
         raise RigDataError(f"{origin}: cannot read the rig data: {exc.strerror or exc}") from None
     except UnicodeDecodeError:

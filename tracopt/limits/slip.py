@@ -15,6 +15,8 @@ def check_interval(slip) -> tuple[float, float]:
     Raises :class:`tracopt.common.errors.InputError` naming the value unless
     -1 <= lo <= hi <= 1.
     """
+    if isinstance(slip, np.ndarray) and slip.ndim == 0:  # a 0-d array is one slip
+        slip = slip[()]
     if isinstance(slip, (tuple, list, np.ndarray)):
         if len(slip) != 2:
             raise InputError(f"slip must be a number or a (lo, hi) pair, got {slip!r}")

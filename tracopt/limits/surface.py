@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import io
 import itertools
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -21,6 +22,7 @@ from ..common import validation as v
 from ..common.errors import InputError
 from ..common.io import atomic_write_bytes, atomic_write_text, csv_text
 from ..common.progress import Progress
+from ..common.work import check_work
 from ..model.contact import SCAN_QUADRATURE
 from ..model.soil import Soil
 from ..model.wheel import Wheel
@@ -122,7 +124,7 @@ def _grid_problems(soil: Soil, radius, width, sweeps: dict):
 def limit_surface(soil: Soil, radius, friction_angle=None, shear_deformation_modulus=None,
                   width: float = 0.1, slip=(0.0, 1.0), *, cohesion=None, n=None,
                   progress: bool | None = None, chunk: int = 1000,
-                  scan_slips: int = 9) -> LimitSurface:
+                  scan_slips: int = 9, max_points: int | None = None) -> LimitSurface:
     """Tractive limit over a grid of radius and soil parameters.
 
     Parameters
@@ -142,9 +144,12 @@ def limit_surface(soil: Soil, radius, friction_angle=None, shear_deformation_mod
     progress : bool, optional
         Show a progress bar (default: when stderr is a terminal).
     chunk : int
-        Points solved per vectorised batch.
+        Points solved per vectorised batch, >= 1.
     scan_slips : int
-        Slips of the bracketing scan.
+        Slips of the bracketing scan, >= 2.
+    max_points : int, optional
+        Work limit: the most grid points (default 10^5, :mod:`tracopt.common.work`);
+        a larger grid raises ``WorkLimitError`` before anything is allocated.
 
     Returns
     -------
@@ -163,19 +168,29 @@ def limit_surface(soil: Soil, radius, friction_angle=None, shear_deformation_mod
     if not isinstance(soil, Soil):
         raise InputError(f"soil must be a tracopt.Soil, got {type(soil).__name__}")
     lo, hi = check_interval(slip)
-    Wheel(float(np.min(radius)), width)  # validates width and the smallest radius
-    sweeps = {}
-    for name, vals in (("friction_angle", friction_angle),
-                       ("shear_deformation_modulus", shear_deformation_modulus),
-                       ("cohesion", cohesion), ("n", n)):
+    chunk, scan_slips = v.count("chunk", chunk), v.count("scan_slips", scan_slips, 2)
+    given = {"radius": radius, "friction_angle": friction_angle,
+             "shear_deformation_modulus": shear_deformation_modulus, "cohesion": cohesion,
+             "n": n}
+    arrays = {}
+    for name, vals in given.items():
         if vals is not None:
-            arr = np.atleast_1d(np.asarray(vals, float))
-            for x in arr:  # every value must make a valid soil
-                soil.replace(**{name: float(x)})
-            sweeps[name] = arr
-    rad = np.atleast_1d(np.asarray(radius, float))
-    for x in rad:
-        v.positive("radius", x, " m")
+            arr = np.atleast_1d(v.real_array(name, vals))
+            if arr.ndim != 1 or arr.size == 0 or np.isnan(arr).any():
+                raise InputError(f"{name} must be a number or a non-empty 1-d array of "
+                                 f"numbers (no NaN), got {vals!r}")
+            arrays[name] = arr
+    sizes = [a.size for a in arrays.values()]
+    check_work("surface", math.prod(sizes), max_points,
+               what=f"a limit surface of {' x '.join(map(str, sizes))} points")
+    rad = arrays.pop("radius")
+    for x in rad:  # validates width and every radius
+        Wheel(float(x), width)
+    sweeps = {}
+    for name, arr in arrays.items():
+        for x in arr:  # every value must make a valid soil
+            soil.replace(**{name: float(x)})
+        sweeps[name] = arr
     axes, shape, r_all, b_all, P_all = _grid_problems(soil, rad, width, sweeps)
     total = r_all.size
     hr_out = np.full(total, np.nan)

@@ -41,6 +41,7 @@ import numpy as np
 
 from .. import optim
 from ..common.errors import InputError
+from ..common.validation import count
 from ..model.soil import Soil
 from ..model.wheel import Wheel
 from ..numeric.engine import evaluate
@@ -63,7 +64,7 @@ def tractive_limit(wheel: Wheel, soil: Soil, slip=1.0, *, scan_slips: int = 33) 
         converging minimal h/r is ``slip=1``). A pair (lo, hi): the smallest h/r beyond
         which DP < 0 for every slip in [lo, hi], and the worst slip where that happens.
     scan_slips : int
-        Slips of the bracketing scan over an interval.
+        Slips of the bracketing scan over an interval, >= 2.
 
     Returns
     -------
@@ -87,6 +88,7 @@ def tractive_limit(wheel: Wheel, soil: Soil, slip=1.0, *, scan_slips: int = 33) 
     """
     if not isinstance(wheel, Wheel) or not isinstance(soil, Soil):
         raise InputError("tractive_limit needs a tracopt.Wheel and a tracopt.Soil")
+    count("scan_slips", scan_slips, 2)
     lo, hi = check_interval(slip)
     r, b, P = np.array([wheel.radius]), np.array([wheel.width]), np.array([soil.parameter_vector()])
     slips = slip_grid(lo, hi, scan_slips)

@@ -7,6 +7,10 @@ from dataclasses import dataclass
 
 from ..common import validation as v
 
+#: The wheel dimensions the model accepts [m]: outside, its numbers overflow or lose
+#: their accuracy (radius 1e308: NaN; width 1e308: Fz = inf; 5e-324: NaN).
+DIMENSION_RANGE = (1e-6, 1e3)
+
 
 @dataclass(frozen=True)
 class Wheel:
@@ -15,9 +19,9 @@ class Wheel:
     Parameters
     ----------
     radius : float [m]
-        Wheel radius r, > 0.
+        Wheel radius r, in [1e-6, 1000] m (:data:`DIMENSION_RANGE`).
     width : float [m]
-        Wheel width b, > 0.
+        Wheel width b, in [1e-6, 1000] m.
 
     Examples
     --------
@@ -28,14 +32,21 @@ class Wheel:
     Traceback (most recent call last):
     ...
     tracopt.common.errors.InputError: width must be > 0 m, got 0
+    >>> Wheel(1e308, 0.1)
+    Traceback (most recent call last):
+    ...
+    tracopt.common.errors.InputError: radius must be in [1e-06, 1000] m, got 1e+308
     """
 
     radius: float
     width: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "radius", v.positive("radius", self.radius, " m"))
-        object.__setattr__(self, "width", v.positive("width", self.width, " m"))
+        lo, hi = DIMENSION_RANGE
+        for name in ("radius", "width"):
+            x = v.positive(name, getattr(self, name), " m")
+            v.interval(name, x, lo, hi, lo_open=False, hi_open=False, unit=" m")
+            object.__setattr__(self, name, x)
 
     def replace(self, **changes) -> Wheel:
         """Return a copy with some dimensions changed (validated again)."""

@@ -10,7 +10,12 @@ SIMD kernels of :mod:`tracopt.numeric.simd`, go through one cache,
   final name ``<name>_<key>.so`` in one step (``os.replace``), so that a library is
   there whole or not at all, also when several processes build it at once;
 * the temporary files are removed on any failure (a failed compilation, an
-  interrupt, a missing compiler program);
+  interrupt or, under the command line, SIGTERM: see :mod:`tracopt.common.interrupts`;
+  a missing compiler program); those of a process killed outright (SIGKILL) never
+  match a library's name and are removed by a later build once a day old;
+* a cache folder that cannot be created or written (``TRACOPT_CACHE_DIR`` naming a
+  file, a read-only folder) is an :class:`tracopt.common.errors.OutputError` that says
+  how to fix it;
 * a build that fails is reported by one ``RuntimeWarning`` per function (the caller
   then falls back to a slower path with the same results).
 
@@ -39,6 +44,8 @@ from typing import Sequence
 
 import casadi as ca
 
+from ..common.errors import OutputError
+
 #: Flags for the shared library. No -ffast-math: NaN must propagate.
 #: -fno-semantic-interposition lets the compiler inline CasADi's helper functions.
 CFLAGS = ("-O3", "-fPIC", "-shared", "-march=native", "-fno-semantic-interposition",
@@ -46,6 +53,9 @@ CFLAGS = ("-O3", "-fPIC", "-shared", "-march=native", "-fno-semantic-interpositi
 
 #: Names of the libraries whose failed build was already reported (one warning each).
 _WARNED: set[str] = set()
+
+#: Age [s] after which a temporary file of a build is taken for a killed build's.
+STALE_AGE = 86400.0
 
 
 def cache_dir() -> Path:
@@ -146,16 +156,24 @@ def shared_library(name: str, source: bytes | str, flags: Sequence[str], *,
     target = folder / f"{name}_{key}.so"
     if target.exists():
         return target
-    folder.mkdir(parents=True, exist_ok=True)
     temporary = []
     try:
-        fd, c_file = tempfile.mkstemp(prefix=f"{name}_{key}.", suffix=".c", dir=folder)
-        temporary.append(c_file)
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(code)
-        fd, partial = tempfile.mkstemp(prefix=f"{name}_{key}.", suffix=".so.tmp", dir=folder)
-        os.close(fd)
-        temporary.append(partial)
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            _remove_stale(folder)
+            fd, c_file = tempfile.mkstemp(prefix=f"{name}_{key}.", suffix=".c", dir=folder)
+            temporary.append(c_file)
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(code)
+            fd, partial = tempfile.mkstemp(prefix=f"{name}_{key}.", suffix=".so.tmp",
+                                           dir=folder)
+            os.close(fd)
+            temporary.append(partial)
+        except OSError as exc:
+            raise OutputError(f"the compile cache folder {folder} cannot be used "
+                              f"({exc.strerror or exc}): set TRACOPT_CACHE_DIR to a writable "
+                              f"folder, or TRACOPT_NO_COMPILE=1 to run without compiled "
+                              f"code") from None
         cmd = [cc, *flags, c_file, "-o", partial, *(f"-l{lib}" for lib in libraries)]
         try:
             result = subprocess.run(cmd, capture_output=True, text=True, check=False)
@@ -175,6 +193,20 @@ def shared_library(name: str, source: bytes | str, flags: Sequence[str], *,
     if verbose:
         print(f"tracopt: compiled {name} -> {target}", file=sys.stderr)
     return target
+
+
+def _remove_stale(folder: Path) -> None:
+    """Remove temporary build files (``*.c``, ``*.so.tmp``) older than :data:`STALE_AGE`."""
+    import time
+
+    now = time.time()
+    for path in folder.glob("tracopt_*"):
+        if path.name.endswith((".c", ".so.tmp")):
+            try:
+                if now - path.stat().st_mtime > STALE_AGE:
+                    path.unlink()
+            except OSError:  # another process removed it, or it is not ours to remove
+                pass
 
 
 def compiled(function: ca.Function, *, verbose: bool = False,
@@ -201,6 +233,8 @@ def compiled(function: ca.Function, *, verbose: bool = False,
     Examples
     --------
     >>> import casadi as ca
+
+from ..common.errors import OutputError
     >>> x = ca.SX.sym("x")
     >>> f = compiled(ca.Function("tracopt_example_square", [x], [x * x]))
     >>> float(f(3.0))

@@ -9,7 +9,8 @@ only; braking states (s < 0) are sorted by :func:`tracopt.model.contact.layout_f
 function whose break points are laid out for them (no sign change of j, theta_m left or
 right of the sign change, or the general layout), which saves the nodes of empty
 intervals. Everything is broadcast: sinkage, slip, wheel dimensions and soil parameters
-may all be arrays.
+may all be arrays. Each call into compiled code runs under
+:func:`tracopt.common.interrupts.deferred`: a Ctrl-C is raised when the call returns.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
+from ..common import interrupts
 from ..model.contact import (
     DEFAULT_QUADRATURE,
     Layout,
@@ -180,7 +182,8 @@ def _run(kind, mode, quadrature, idx, columns, out):
             args = [c[0] if k else c[sel] for c, k in zip(cols, const)]
             args += [params[0, j] if soil_const else params[sel, j]
                      for j in range(params.shape[1])]
-            out[:, sel] = kern(args, sel.size)
+            with interrupts.deferred():  # Ctrl-C raised when the kernel returns
+                out[:, sel] = kern(args, sel.size)
         return
     for start in range(0, idx.size, CHUNK):
         sel = idx[start:start + CHUNK]
@@ -189,6 +192,7 @@ def _run(kind, mode, quadrature, idx, columns, out):
         fun = _mapped(kind, mode, quadrature, chunk)
         pad = np.concatenate([sel, np.full(chunk - m, sel[0])]) if m < chunk else sel
         args = [c[pad][None, :] for c in cols] + [params[pad].T]
-        res = fun.call(args)  # a list, also for one output
+        with interrupts.deferred():  # never unwind CasADi's C code: raised after the call
+            res = fun.call(args)  # a list, also for one output
         for k in range(n_out):
             out[k, sel] = np.asarray(res[k]).ravel()[:m]

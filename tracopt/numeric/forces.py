@@ -2,15 +2,22 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..common import validation as v
 from ..common.errors import InputError
+from ..common.work import check_work
 from ..model.soil import Soil
 from ..model.wheel import Wheel
 from .engine import evaluate
+
+#: The smallest sinkage ratio h/r evaluated: below it the model loses its accuracy
+#: (measured against tests/reference.py: ~3e-8 relative at h/r = 1e-6 for r = 0.01 m,
+#: 1e-5 at 1e-9, NaN below 3e-17), so smaller sinkages are refused.
+MIN_SINKAGE_RATIO = 1e-6
 
 
 @dataclass(frozen=True)
@@ -60,14 +67,21 @@ def check_slip(slip) -> np.ndarray:
 
 
 def check_sinkage(sinkage, radius: float) -> np.ndarray:
-    """Sinkage as an array, every non-NaN element in (0, radius), else ValueError."""
+    """Sinkage as an array, every non-NaN element in [1e-6 r, r) (:data:`MIN_SINKAGE_RATIO`),
+    else ValueError."""
     h = v.real_array("sinkage", sinkage)
     v.array_in("sinkage", h, 0.0, radius, lo_open=True, hi_open=True,
                allowed=f"in (0, radius={radius:g}) m")
+    small = h < MIN_SINKAGE_RATIO * radius  # NaN compares False
+    if small.any():
+        raise InputError(f"sinkage must be at least {MIN_SINKAGE_RATIO:g} r = "
+                         f"{MIN_SINKAGE_RATIO * radius:g} m (h/r >= {MIN_SINKAGE_RATIO:g}: "
+                         f"below, the model is not accurate), got {v.number_text(h[small].flat[0])}")
     return h
 
 
-def wheel_forces(wheel: Wheel, soil: Soil, sinkage, slip) -> ForceResult:
+def wheel_forces(wheel: Wheel, soil: Soil, sinkage, slip, *,
+                 max_points: int | None = None) -> ForceResult:
     """Steady-state drawbar pull, vertical force and torque at given sinkage and slip.
 
     Parameters
@@ -75,10 +89,13 @@ def wheel_forces(wheel: Wheel, soil: Soil, sinkage, slip) -> ForceResult:
     wheel : Wheel
     soil : Soil
     sinkage : float or array_like [m]
-        Sinkage h, 0 < h < r.
+        Sinkage h, 1e-6 r <= h < r (:data:`MIN_SINKAGE_RATIO`).
     slip : float or array_like [-]
         Slip s in [-1, 1]: driving s >= 0, braking s < 0 (Eq. 3).
         ``sinkage`` and ``slip`` are broadcast together.
+    max_points : int, optional
+        Work limit: the most states evaluated in one call (default 10^7, see
+        :mod:`tracopt.common.work`); a larger request raises ``WorkLimitError``.
 
     Returns
     -------
@@ -88,8 +105,9 @@ def wheel_forces(wheel: Wheel, soil: Soil, sinkage, slip) -> ForceResult:
     Notes
     -----
     NaN in ``sinkage`` or ``slip`` is not an error: it propagates to NaN in every
-    output of that element, and the other elements are unaffected. Values outside the
-    allowed ranges raise ``ValueError``; nothing is clipped.
+    output of that element, and the other elements are unaffected (as do the masked
+    elements of a masked array). Values outside the allowed ranges, None and booleans
+    raise ``ValueError``; nothing is clipped.
 
     The integrals of Eqs. (1)-(2) are evaluated by the collocated quadrature of
     :mod:`tracopt.model.contact`, accurate to about 1e-9 relative (see docs/model.md).
@@ -113,6 +131,13 @@ def wheel_forces(wheel: Wheel, soil: Soil, sinkage, slip) -> ForceResult:
         raise InputError(f"soil must be a tracopt.Soil, got {type(soil).__name__}")
     h = check_sinkage(sinkage, wheel.radius)
     s = check_slip(slip)
+    try:
+        shape = np.broadcast_shapes(h.shape, s.shape)
+    except ValueError:
+        raise InputError(f"sinkage and slip must broadcast together, got shapes {h.shape} "
+                         f"and {s.shape}") from None
+    check_work("forces", math.prod(shape), max_points,
+               what=f"wheel_forces over a grid of shape {shape}")
     h, s = np.broadcast_arrays(h, s)
     dp, fz, t, tf, tm = evaluate("forces", h, s, wheel.radius, wheel.width,
                                  soil.parameter_vector())

@@ -19,7 +19,7 @@ from ..model.contact import SCAN_QUADRATURE
 from ..model.soil import Soil
 from ..model.wheel import Wheel
 from .engine import evaluate
-from .forces import check_slip
+from .forces import MIN_SINKAGE_RATIO, check_slip
 
 #: Largest sinkage ratio searched by the load balance: the wheel "cannot carry" a
 #: load that needs h/r at or beyond this value.
@@ -97,6 +97,7 @@ def sinkage_for_load(wheel: Wheel, soil: Soil, load, slip) -> np.ndarray:
     # W is carried at all, with the accurate model wherever the coarse value is not clear
     hr = np.broadcast_to(_GRID[:, None], (_GRID.size, wi.size))
     fz_grid = evaluate("forces", hr * r, si[None, :], r, b, p, SCAN_QUADRATURE)[1]
+    _check_resolved(wi, si, r, b, p, fz_grid[0])
     near = np.flatnonzero(~(fz_grid[-1] >= wi * (1 + SCAN_MARGIN)))
     if near.size:
         fz_max = evaluate("forces", MAX_SINKAGE_RATIO * r, si[near], r, b, p)[1]
@@ -114,6 +115,21 @@ def sinkage_for_load(wheel: Wheel, soil: Soil, load, slip) -> np.ndarray:
         h[sub] = _load_balance(wi[sub], si[sub], r, b, p, fz_sub, None)[0]
     out[ok] = h
     return out.reshape(shape)
+
+
+def _check_resolved(wi, si, r, b, p, fz_first):
+    """Refuse loads the wheel carries below h/r = MIN_SINKAGE_RATIO (see forces.py): the
+    model is not accurate there (a load of 1e-20 N gave h = 5.6e-18 m and Fz = 6e-22 N)."""
+    cand = np.flatnonzero(~(wi > fz_first))  # Fz at the first grid point carries the rest
+    if not cand.size:
+        return
+    fz_min = evaluate("forces", MIN_SINKAGE_RATIO * r, si[cand], r, b, p)[1]
+    bad = np.flatnonzero(~(wi[cand] >= fz_min))
+    if bad.size:
+        i, f = cand[bad[0]], fz_min[bad[0]]
+        raise InputError(f"load {v.number_text(wi[i])} N is too small at slip {si[i]:g}: the "
+                         f"wheel (r={r:g} m, b={b:g} m) carries {f:g} N already at the smallest "
+                         f"sinkage the model resolves, h/r = {MIN_SINKAGE_RATIO:g}")
 
 
 def _load_balance(wi, si, r, b, p, fz_grid, scan_quadrature):

@@ -29,6 +29,11 @@ A kind is a module registered in :data:`tracopt.app.problems.PLUGIN_KINDS` (kind
     computed, then ``summary.json``. ``progress`` is True, False or None (a bar on a
     terminal) and may be ignored.
 
+``work(problem) -> Work`` (optional)
+    The size of the problem (:class:`tracopt.app.problems.Work`: what a point is, how
+    many), checked against the file's work limit before ``solve`` is called
+    (:mod:`tracopt.common.work`, docs/errors.md). Computes nothing.
+
 A value the computation rejects is an :class:`tracopt.common.errors.InputError` (the
 runner reports it as a ProblemError of the file), a failed computation a
 :class:`tracopt.common.errors.SolverError`; any other exception is a bug and keeps its

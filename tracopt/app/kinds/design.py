@@ -36,7 +36,7 @@ from ...design.spec import OBJECTIVES, DesignSpec, MassModel
 from ...model import soils as soil_db
 from ...model.soil import Soil
 from ..checks import parse_soil
-from ..problems import Problem, Solved
+from ..problems import Problem, Solved, Work
 
 SECTIONS = ("soil", "design")
 FORMATS = ("csv", "png")
@@ -158,6 +158,15 @@ def parse(err, table: dict, common: dict) -> DesignProblem:
         pareto = (second, err.integer(par.get("points", 9), "[design.pareto] points", lo=2))
     return DesignProblem(**common, spec=spec, soils=tuple(soils), soil_info=info,
                          starts=starts, pareto=pareto, box=box)
+
+
+def work(problem: DesignProblem) -> Work:
+    """The size of a design problem: NLP solves (starts x (1 + Pareto points)) x soils."""
+    points = problem.pareto[1] if problem.pareto else 0
+    n = len(problem.soils)
+    return Work("design", problem.starts * (1 + points) * n,
+                f"[design] starts x (1 + [design.pareto] points) x soils "
+                f"({problem.starts:,} x {1 + points:,} x {n:,})")
 
 
 def solve(problem: DesignProblem, progress) -> Solved:

@@ -34,7 +34,7 @@ from ...estimation.multiwheel import steady_slip
 from ...estimation.rigdata import BAD_ROW_POLICIES, read_rig_data
 from ...model.wheel import Wheel
 from ..checks import SoilSpec, parse_soil, parse_wheel
-from ..problems import Problem, Solved
+from ..problems import Problem, Solved, Work
 
 SECTIONS = ("data", "wheel", "soil", "fit")
 FORMATS = ("csv", "png")
@@ -158,6 +158,17 @@ def parse(err, table: dict, common: dict) -> FitProblem:
                       vehicle_loads=loads, resistance=resistance)
 
 
+def work(p: FitProblem) -> Work:
+    """The size of a fit: starts x lines of the data file (an upper bound of its rows)."""
+    try:
+        with open(p.data_file, "rb") as fh:
+            rows = sum(1 for _ in fh)
+    except OSError:  # solve() reports the file that cannot be read
+        rows = 1
+    return Work("fit", p.starts * max(rows, 1),
+                f"[fit] starts x data rows ({p.starts:,} x {rows:,})")
+
+
 def _fitted_self_propelled_point(fit, data):
     """DP = 0 of the fitted model: on a dense slip grid (error ~1e-7 in s) where the
     model gives the sinkage at any slip, else between the rows' predictions."""
@@ -258,10 +269,12 @@ def _units(qs):
 def cli_problem(data_file, *, radius, width, parameters, soil="dry-sand", overrides=None,
                 sinkage="measured", starts=8, seed=0, on_bad_row="error", noise=None,
                 bounds=None, residuals=None, vehicle_loads=None,
-                resistance=0.0) -> FitProblem:
+                resistance=0.0, max_points=None) -> FitProblem:
     """The FitProblem of ``tracopt fit`` (validated like a problem file).
 
-    Raises :class:`tracopt.app.problems.ProblemError` (a ValueError) naming the bad option.
+    ``max_points`` is the work limit (``--max-points``; default in
+    :mod:`tracopt.common.work`). Raises :class:`tracopt.app.problems.ProblemError` (a
+    ValueError) naming the bad option.
     """
     from ..problems import parse_problem
 
@@ -278,7 +291,7 @@ def cli_problem(data_file, *, radius, width, parameters, soil="dry-sand", overri
              "wheel": {"radius": radius, "width": width},
              "soil": {"name": soil, **(overrides or {})}, "fit": fit,
              "output": {"formats": list(FORMATS)}}
-    return parse_problem(table, "tracopt fit")
+    return parse_problem(table, "tracopt fit", max_points=max_points)
 
 
 def run(problem: FitProblem, out=None):

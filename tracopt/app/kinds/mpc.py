@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from ...model.soil import SOIL_PARAMETERS
 from ...model.wheel import Wheel
 from ..checks import SoilSpec, parse_soil, parse_wheel
-from ..problems import Problem, Solved
+from ..problems import Problem, Solved, Work
 
 SECTIONS = ("wheel", "soil", "dynamics", "controller", "scenario")
 FORMATS = ("png", "csv")
@@ -138,9 +138,23 @@ def parse(err, table, common) -> MPCProblem:
                                for k, v in mm.items())
         err.api("[scenario] mismatch", soil.soil.replace, **dict(kw["mismatch"]))
     scenario = err.api("[scenario]", Scenario, soil=soil.soil, **kw)
+    if round(scenario.duration / settings.dt) < 1:  # no control step at all
+        err.fail(f"[scenario] duration must be at least one control period ([controller] "
+                 f"dt = {settings.dt:g} s), got {scenario.duration:g} s")
     return MPCProblem(**common, wheel=wheel, soil=soil, settings=settings, scenario=scenario,
                       controllers=tuple(dict.fromkeys(names)), baseline_torque=baseline_torque,
                       pi=pi, rti_qp_backend=backend)
+
+
+def work(problem: MPCProblem) -> Work:
+    """The size of the scenario: controllers x control steps x (horizon + plant substeps)."""
+    steps = round(problem.scenario.duration / problem.settings.dt)
+    per_step = problem.settings.horizon + problem.scenario.plant_substeps
+    n = len(problem.controllers)
+    return Work("mpc", n * steps * per_step,
+                f"{n} controllers x {steps:,} control steps ([scenario] duration / "
+                f"[controller] dt) x (horizon {problem.settings.horizon:,} + plant_substeps "
+                f"{problem.scenario.plant_substeps:,})")
 
 
 def build_controllers(problem: MPCProblem) -> list:

@@ -4,7 +4,9 @@
 (:func:`tracopt.app.report.data.compute`), the figures
 (:mod:`tracopt.app.report.figures`), the claims (:func:`tracopt.app.report.claims.evaluate`)
 — and writes ``results.json`` (:func:`results`) and ``index.html``
-(:func:`tracopt.app.report.page.page`) last, each file whole or not at all.
+(:func:`tracopt.app.report.page.page`) last, into a temporary folder that replaces the
+output folder at the end (:func:`tracopt.common.io.output_folder`): an interrupted or
+failed report leaves the previous one as it was.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from ...common.io import atomic_write_json, atomic_write_text, jsonable
+from ...common.io import atomic_write_json, atomic_write_text, jsonable, output_folder
 from ...common.progress import Progress
 from . import claims as rc
 from . import data as rd
@@ -105,7 +107,9 @@ def write_report(out="report", progress: bool | None = None) -> dict:
     Parameters
     ----------
     out : str or os.PathLike
-        Output folder (created if needed).
+        Output folder (created if needed). The report is written into a temporary
+        sibling that replaces it at the end: until then ``out`` keeps the previous
+        report (:func:`tracopt.common.io.output_folder`).
     progress : bool, optional
         A progress bar on stderr (default: when stderr is a terminal).
 
@@ -115,14 +119,24 @@ def write_report(out="report", progress: bool | None = None) -> dict:
         ``out`` (folder), ``files`` (names written), ``text`` (a short human summary),
         ``k_p``, ``verdicts`` (claim id -> verdict), ``timings`` (seconds).
 
+    Raises
+    ------
+    tracopt.common.errors.OutputError
+        ``out`` cannot be written (a file, an unwritable parent, ...).
+
     Examples
     --------
     >>> summary = write_report("report", progress=False)  # doctest: +SKIP
     >>> summary["verdicts"]["fig08_critical_c3"]  # doctest: +SKIP
     'agree'
     """
+    with output_folder(out) as folder:  # inside tracopt run's own folder: that one
+        return _write(folder, Path(out), progress)
+
+
+def _write(folder: Path, out: Path, progress) -> dict:
+    """Compute the report and write its files into ``folder``; ``out`` names it."""
     start = time.perf_counter()
-    out = Path(out)
     total = rd.STEPS + rd.N_SURFACES + len(rf.PAPER_FIGURES)
     with Progress(total, "tracopt report", enabled=progress) as bar:
         D, timings = rd.compute(bar=bar)
@@ -130,17 +144,17 @@ def write_report(out="report", progress: bool | None = None) -> dict:
         t0 = time.perf_counter()
         figures = []
         for key, draw in rf.PAPER_FIGURES:
-            figures.append(draw(D[key], out))
+            figures.append(draw(D[key], folder))
             bar.update(1)
         for s in D["surfaces"].values():
-            figures.append(rf.surface(s, out, rf.surface_name(s["soil"], s["axis"])))
+            figures.append(rf.surface(s, folder, rf.surface_name(s["soil"], s["axis"])))
             bar.update(1)
         timings["figures"] = time.perf_counter() - t0
     rows = jsonable(rc.evaluate(D))
     timings["total"] = time.perf_counter() - start
     content = results(D, rows, figures, timings)
-    atomic_write_json(out / "results.json", content)
-    atomic_write_text(out / "index.html", page(D, rows, figures))
+    atomic_write_json(folder / "results.json", content)
+    atomic_write_text(folder / "index.html", page(D, rows, figures))
     lines = _summary_lines(out, D, rows, figures, timings["total"])
     return {"out": str(out), "files": ["index.html", "results.json", *figures],
             "text": "\n".join(lines), "k_p": content["k_p"],
