@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..common.errors import InputError, WorkLimitError
-from ..common.work import DEFAULT_MAX_POINTS, HOW
+from ..common.work import HOW
 from ..model import soils
 from ..model.soil import Soil
 from ..model.wheel import Wheel
@@ -32,6 +32,8 @@ _SOIL_PARAMS = Soil.parameter_names
 _SOIL_REQUIRED = tuple(k for k in _SOIL_PARAMS
                        if Soil.__dataclass_fields__[k].default is dataclasses.MISSING)
 _GRID_FORMS = "a number, a list of numbers or a table {start, stop, num[, spacing]}"
+#: The most points of a grid {start, stop, num} without a [limits] max_points.
+GRID_POINTS = 10**6
 
 
 class ProblemError(InputError):
@@ -78,9 +80,8 @@ class Validator:
         The file (as given) or ``"<string>"``: the start of every message.
     max_points : int, optional
         The file's work limit (``[limits] max_points``); a grid ``{start, stop, num}``
-        may not have more points than it (default: the largest default of
-        :data:`tracopt.common.work.DEFAULT_MAX_POINTS`), so that no grid is allocated
-        that the work limit refuses anyway.
+        may not have more points than it (default :data:`GRID_POINTS`), checked before
+        the grid is made.
 
     Examples
     --------
@@ -158,7 +159,7 @@ class Validator:
             start = self.number(value["start"], f"{name}.start")
             stop = self.number(value["stop"], f"{name}.stop")
             num = self.integer(value["num"], f"{name}.num")
-            limit = self.max_points or max(DEFAULT_MAX_POINTS.values())
+            limit = self.max_points or GRID_POINTS
             if num > limit:
                 raise WorkLimitError(f"{self.origin}: {name}.num = {num:,} is more than the "
                                      f"work limit of {limit:,} points: {HOW['file']}")

@@ -49,7 +49,7 @@ from .problems import (
     plugin_module,
 )
 
-__all__ = ["RunResult", "solve", "work"]
+__all__ = ["RunResult", "check_size", "solve", "work"]
 
 
 @dataclass(frozen=True)
@@ -129,12 +129,7 @@ def solve(problem: Problem, out=None, *, progress: bool | None = None) -> RunRes
     head = {"problem": problem.origin, "kind": problem.kind, "title": problem.title,
             "out": str(out)}
     plugin = plugin_module(problem.kind)
-    size = work(problem)
-    if size is not None:
-        try:
-            check_work(size.kind, size.points, problem.max_points, what=size.what, how="file")
-        except WorkLimitError as exc:
-            raise WorkLimitError(f"{problem.origin}: {exc}") from None
+    check_size(problem)
     with output_folder(out) as folder:  # replaces ``out`` when everything is written
         if isinstance(problem, ReportProblem):
             from .report import write_report  # matplotlib only when needed
@@ -202,6 +197,23 @@ def work(problem: Problem) -> Work | None:
     plugin = plugin_module(problem.kind)
     size = getattr(plugin, "work", None)
     return size(problem) if size is not None else None
+
+
+def check_size(problem: Problem) -> None:
+    """Refuse a problem bigger than its work limit (:func:`work`, ``problem.max_points``).
+
+    Raises
+    ------
+    tracopt.common.errors.WorkLimitError
+        Its message starts with the problem's file and says how to raise the limit.
+    """
+    size = work(problem)
+    if size is None:
+        return
+    try:
+        check_work(size.kind, size.points, problem.max_points, what=size.what, how="file")
+    except WorkLimitError as exc:
+        raise WorkLimitError(f"{problem.origin}: {exc}") from None
 
 
 def _named(exc: SolverError, origin: str) -> SolverError:

@@ -23,9 +23,10 @@ command line:
 
 * a handler that *records* the signal and raises :class:`Interrupted` (a
   ``KeyboardInterrupt``) the first time, but never inside :func:`deferred` nor while a
-  frame of ``casadi.py`` is on the stack: there it arms a 5 ms timer (``SIGALRM``) that
-  tries again, so the exception is raised in tracopt's own code, where nothing
-  swallows it;
+  frame of ``casadi.py`` is on the stack: there it raises the signal at the next line
+  of the code that called CasADi (a trace function on that frame), with a 5 ms timer
+  (``SIGALRM``) to try again as a fallback, so the exception is raised in tracopt's
+  own code, where nothing swallows it;
 * :func:`deferred`, around a call into C code that would swallow an exception: inside
   it the handler only records; when the call returns, a recorded signal is raised;
 * :func:`check`, at the points where the run would commit something (before writing
@@ -98,16 +99,65 @@ def _maybe_raise(frame) -> None:
     if _pending is None or _raised or _depth > 0:  # deferred() raises it on exit
         return
     if _in_casadi(frame):
-        if _installed and hasattr(signal, "setitimer"):
-            signal.setitimer(signal.ITIMER_REAL, RETRY)
+        if _installed:
+            _raise_on_return(frame)
+            if hasattr(signal, "setitimer"):
+                signal.setitimer(signal.ITIMER_REAL, RETRY)
         return
     _raised = True
     raise Interrupted(_pending)
 
 
-def _in_casadi(frame) -> bool:
-    """Whether a frame of the ``casadi`` package is on the stack (its SWIG layer may
-    swallow an exception raised there)."""
+_previous_trace = None
+_traced = None  # the frame whose next line raises the recorded signal
+
+
+def _raise_on_return(frame) -> None:
+    """Raise the recorded signal at the next line of the first frame outside CasADi.
+
+    The frame gets a trace function (``frame.f_trace``; ``sys.settrace`` switches
+    tracing on, returning None for every new frame); an exception raised by a trace
+    function is raised in the traced frame, here the code that called CasADi.
+    """
+    global _previous_trace, _traced
+    outer = frame
+    while outer is not None and _in_casadi(outer, walk=False):
+        outer = outer.f_back
+    if outer is None or _traced is not None:
+        return
+    _previous_trace, _traced = sys.gettrace(), outer
+    outer.f_trace = _trace
+    outer.f_trace_lines = True
+    sys.settrace(_no_trace)
+
+
+def _no_trace(frame, event, arg):
+    return None
+
+
+def _trace(frame, event, arg):
+    global _raised
+    if frame is not _traced:
+        return None
+    _untrace()
+    if _pending is not None and not _raised and _depth == 0:
+        _raised = True
+        raise Interrupted(_pending)
+    return None
+
+
+def _untrace() -> None:
+    global _traced, _previous_trace
+    if _traced is not None:
+        _traced.f_trace = None
+        _traced = None
+        sys.settrace(_previous_trace)
+        _previous_trace = None
+
+
+def _in_casadi(frame, walk: bool = True) -> bool:
+    """Whether a frame of the ``casadi`` package is on the stack (only ``frame`` itself
+    if not ``walk``): CasADi's SWIG layer may swallow an exception raised there."""
     module = sys.modules.get("casadi")
     folder = os.path.dirname(getattr(module, "__file__", None) or "") if module else ""
     if not folder:
@@ -115,6 +165,8 @@ def _in_casadi(frame) -> bool:
     while frame is not None:
         if frame.f_code.co_filename.startswith(folder):
             return True
+        if not walk:
+            return False
         frame = frame.f_back
     return False
 
@@ -203,6 +255,7 @@ def handled(signals=SIGNALS):
     finally:
         if hasattr(signal, "setitimer"):
             signal.setitimer(signal.ITIMER_REAL, 0)
+        _untrace()
         for s, h in previous.items():
             signal.signal(s, h if h is not None else signal.SIG_DFL)
         _installed = was

@@ -218,8 +218,9 @@ def output_folder(out):
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise OutputError(f"cannot create the output folder {out}: "
-                          f"{exc.strerror or exc}") from None
+        blocking = next((p for p in target.parents if p.exists() and not p.is_dir()), None)
+        why = f"{blocking} is not a folder" if blocking else exc.strerror or str(exc)
+        raise OutputError(f"cannot create the output folder {out}: {why}") from None
     _remove_stale_stages(target)
     try:
         stage = Path(tempfile.mkdtemp(prefix=f".{target.name}.tracopt-{os.getpid()}-",

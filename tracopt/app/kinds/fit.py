@@ -297,11 +297,13 @@ def cli_problem(data_file, *, radius, width, parameters, soil="dry-sand", overri
 def run(problem: FitProblem, out=None):
     """Solve a FitProblem: with ``out``, write the files (tracopt.app.runner.solve);
     without, only compute. Returns (text, JSON-ready summary)."""
+    from ..runner import check_size
     from ..runner import solve as run_solve
 
     if out is not None:
         res = run_solve(problem, out=out)
         return res.text, res.summary
+    check_size(problem)  # the work limit, as the runner checks it
     solved = solve(problem)
     text = "\n".join([problem.title or f"fit of {problem.data_file}", *solved.lines])
     return text, jsonable({"kind": "fit", "inputs": solved.inputs, "results": solved.results,
