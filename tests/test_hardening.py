@@ -216,18 +216,36 @@ def test_report_out_unwritable_parent(capsys):
 
 
 def test_run_out_missing_parent_is_created(tmp_path, capsys):
-    path = write(tmp_path, HEAD + "[forces]\nsinkage_ratio = 0.1\nslip = 0.5\n")
+    path = write(tmp_path, HEAD + "[forces]\nsinkage_ratio = 0.1\nslip = 0.5\n"
+                 '[output]\nformats = ["csv"]\n')
     out = tmp_path / "a" / "b" / "c"
     code, stdout, err = cli(capsys, "run", path, "--out", out)
     assert code == 0, err
-    assert sorted(p.name for p in out.iterdir()) == ["forces.csv", "forces.npz", "forces.png",
-                                                     "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["forces.csv", "summary.json"]
 
 
-def test_fit_solver_failure_is_one_line(capsys):
+def test_fit_solver_failure_is_one_line(capsys, monkeypatch):
+    """A FitError (a SolverError) is the user's: one line, exit 2, nothing written."""
+    from tracopt.app.kinds import fit as kind
+    from tracopt.estimation import FitError
+
+    def fail(*args, **kwargs):
+        raise FitError("no start of the fit converged (IPOPT: Infeasible_Problem_Detected)",
+                       "Infeasible_Problem_Detected")
+
+    monkeypatch.setattr(kind, "fit_soil", fail)
     err = one_error_line(*cli(capsys, "fit", RIG, "--radius", "0.1", "--width", "0.1", "--fit",
-                              "friction_angle,shear_deformation_modulus", "--n", "5",
-                              "--sinkage", "load", "--starts", "1")[::2])
+                              "friction_angle")[::2])
+    assert err == ("tracopt: error: no start of the fit converged (IPOPT: "
+                   "Infeasible_Problem_Detected)\n")
+
+
+@pytest.mark.slow
+def test_fit_solver_failure_of_the_probe_is_one_line(capsys):
+    code, out, err = cli(capsys, "fit", RIG, "--radius", "0.1", "--width", "0.1", "--fit",
+                         "friction_angle,shear_deformation_modulus", "--n", "5",
+                         "--sinkage", "load", "--starts", "1")
+    one_error_line(code, err)
     assert "the fit" in err or "no start of the fit converged" in err
 
 

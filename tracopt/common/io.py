@@ -192,7 +192,7 @@ def output_folder(out):
     Raises
     ------
     tracopt.common.errors.OutputError
-        ``out`` exists and is not a folder, a parent cannot be created, or the folder
+        ``out`` is empty, exists and is not a folder, a parent cannot be created, or the folder
         cannot be written (also for an ``OSError`` of the body); the message names the
         folder and the reason.
 
@@ -208,6 +208,8 @@ def output_folder(out):
     >>> before, after
     (False, ['results'])
     """
+    if str(out).strip() == "":  # Path("") is the working folder: a mistake, not a choice
+        raise OutputError("the output folder must not be empty; give a folder name")
     out = Path(out)
     target = Path(os.path.abspath(out))
     if target in _ACTIVE:  # nested: write into the enclosing temporary folder

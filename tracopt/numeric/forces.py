@@ -141,6 +141,7 @@ def wheel_forces(wheel: Wheel, soil: Soil, sinkage, slip, *,
     h, s = np.broadcast_arrays(h, s)
     dp, fz, t, tf, tm = evaluate("forces", h, s, wheel.radius, wheel.width,
                                  soil.parameter_vector())
+    tf = np.where(np.isnan(s), np.nan, tf)  # theta_f needs only h: NaN in every output
     return ForceResult(h.copy(), s.copy(), dp, fz, t, tf, tm)
 
 
