@@ -652,3 +652,14 @@ def test_every_tracopt_error_has_a_class_in_docs_errors():
         assert f"`{cls.__name__}`" in text
     for status in ("130", "143", "129", "`2`", "`0`"):
         assert status in text
+
+
+def test_output_folder_through_a_symbolic_link_keeps_the_link(tmp_path):
+    real = tmp_path / "real"
+    real.mkdir()
+    link = tmp_path / "link"
+    link.symlink_to(real)
+    with output_folder(link) as folder:
+        (folder / "summary.json").write_text('{"files": ["summary.json"]}')
+    assert link.is_symlink() and (real / "summary.json").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "real"]

@@ -167,8 +167,8 @@ def output_folder(out):
       ``summary.json`` or ``results.json``): the two folders are exchanged in one step
       (``renameat2(RENAME_EXCHANGE)`` on Linux, else two renames) and the old one is
       removed, so files of the previous run that the new one does not write go too;
-    * ``out`` holding other files too (or the working folder or one above it): each new
-      file is renamed into ``out``, whole; the other files stay.
+    * ``out`` holding other files too (or a symbolic link, the working folder or one
+      above it): each new file is renamed into ``out``, whole; the other files stay.
 
     The commit runs with signals held (:func:`tracopt.common.interrupts.deferred`): a
     signal that arrives during it is raised after it, with the new folder in place. If
@@ -273,8 +273,8 @@ def _replaceable(target: Path) -> bool:
     """Whether ``target`` is empty or holds only files tracopt wrote (and is not the
     working folder or above it)."""
     cwd = Path(os.path.abspath(os.getcwd()))
-    if target == cwd or target in cwd.parents:
-        return False
+    if target.is_symlink() or target == cwd or target in cwd.parents:
+        return False  # a link (to a folder elsewhere) or the working folder: file by file
     entries = list(target.iterdir())
     if not entries:
         return True
