@@ -18,7 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..common.errors import InputError
+from ..common.errors import InputError, WorkLimitError
+from ..common.work import HOW
 from ..model import soils
 from ..model.soil import Soil
 from ..model.wheel import Wheel
@@ -31,6 +32,8 @@ _SOIL_PARAMS = Soil.parameter_names
 _SOIL_REQUIRED = tuple(k for k in _SOIL_PARAMS
                        if Soil.__dataclass_fields__[k].default is dataclasses.MISSING)
 _GRID_FORMS = "a number, a list of numbers or a table {start, stop, num[, spacing]}"
+#: The most points of a grid {start, stop, num} without a [limits] max_points.
+GRID_POINTS = 10**6
 
 
 class ProblemError(InputError):
@@ -75,6 +78,10 @@ class Validator:
     ----------
     origin : str
         The file (as given) or ``"<string>"``: the start of every message.
+    max_points : int, optional
+        The file's work limit (``[limits] max_points``); a grid ``{start, stop, num}``
+        may not have more points than it (default :data:`GRID_POINTS`), checked before
+        the grid is made.
 
     Examples
     --------
@@ -87,8 +94,9 @@ class Validator:
     tracopt.app.checks.ProblemError: x.toml: [wheel] radius must be a number, got 'big'
     """
 
-    def __init__(self, origin: str):
+    def __init__(self, origin: str, max_points: int | None = None):
         self.origin = origin
+        self.max_points = max_points
 
     def fail(self, reason: str):
         """Raise the ProblemError ``origin: reason``."""
@@ -151,6 +159,10 @@ class Validator:
             start = self.number(value["start"], f"{name}.start")
             stop = self.number(value["stop"], f"{name}.stop")
             num = self.integer(value["num"], f"{name}.num")
+            limit = self.max_points or GRID_POINTS
+            if num > limit:
+                raise WorkLimitError(f"{self.origin}: {name}.num = {num:,} is more than the "
+                                     f"work limit of {limit:,} points: {HOW['file']}")
             spacing = value.get("spacing", "linear")
             if spacing not in ("linear", "log"):
                 self.fail(f"{name}.spacing must be 'linear' or 'log', got {spacing!r}")

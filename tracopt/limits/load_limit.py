@@ -61,6 +61,7 @@ from .. import optim
 from ..common import validation as v
 from ..common.errors import InputError
 from ..common.progress import Progress
+from ..common.work import check_work
 from ..model.soil import Soil
 from ..model.wheel import Wheel
 from ..numeric.engine import evaluate
@@ -149,7 +150,7 @@ class CriticalLoadGrid:
 
 def critical_load(wheel: Wheel | None = None, soil: Soil | None = None, slip=(0.0, 1.0), *,
                   radius=None, width=None, progress: bool | None = None,
-                  chunk: int = 256):
+                  chunk: int = 256, max_points: int | None = None):
     """The largest wheel load at which DP >= 0 at the load-balance sinkage for some slip.
 
     Parameters
@@ -165,7 +166,10 @@ def critical_load(wheel: Wheel | None = None, soil: Soil | None = None, slip=(0.
     progress : bool, optional
         Progress bar for grids (default: when stderr is a terminal).
     chunk : int
-        Wheels solved per vectorised batch.
+        Wheels solved per vectorised batch, >= 1.
+    max_points : int, optional
+        Work limit for grids: the most wheels (default 10^5,
+        :data:`tracopt.common.work.DEFAULT_MAX_POINTS`).
 
     Returns
     -------
@@ -211,10 +215,20 @@ def critical_load(wheel: Wheel | None = None, soil: Soil | None = None, slip=(0.
                             wheel.radius, wheel.width, out["details"][0])
     if radius is None or width is None:
         raise InputError("critical_load needs a wheel, or radius and width arrays")
-    rad, wid = np.broadcast_arrays(np.asarray(radius, float), np.asarray(width, float))
-    for name, arr in (("radius", rad), ("width", wid)):
-        for x in np.unique(arr):
-            v.positive(name, x, " m")
+    chunk = v.count("chunk", chunk)
+    rad, wid = v.real_array("radius", radius), v.real_array("width", width)
+    try:
+        rad, wid = np.broadcast_arrays(rad, wid)
+    except ValueError:
+        raise InputError(f"radius and width must broadcast together, got shapes "
+                         f"{rad.shape} and {wid.shape}") from None
+    if rad.size == 0:
+        raise InputError("radius and width must not be empty")
+    check_work("critical-load", rad.size, max_points,
+               what=f"critical loads of {' x '.join(map(str, rad.shape)) or '1'} wheels")
+    for x in np.unique(rad):
+        for y in (float(np.min(wid)), float(np.max(wid))):
+            Wheel(float(x), y)  # names a radius or width out of range (or NaN)
     shape = rad.shape
     r_all, b_all = rad.ravel(), wid.ravel()
     keys = ("load", "sinkage_ratio", "slip")

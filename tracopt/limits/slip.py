@@ -75,6 +75,8 @@ def check_interval(slip) -> tuple[float, float]:
     >>> check_interval(0.5), check_interval((0, 1))
     ((0.5, 0.5), (0.0, 1.0))
     """
+    if isinstance(slip, np.ndarray) and slip.ndim == 0:  # a 0-d array is one slip
+        slip = slip[()]
     if isinstance(slip, (tuple, list, np.ndarray)):
         if len(slip) != 2:
             raise InputError(f"slip must be a number or a (lo, hi) pair, got {slip!r}")

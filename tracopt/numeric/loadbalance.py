@@ -21,7 +21,7 @@ from ..model.contact import SCAN_QUADRATURE
 from ..model.soil import Soil
 from ..model.wheel import Wheel
 from .engine import evaluate
-from .forces import check_slip
+from .forces import MIN_SINKAGE_RATIO, check_slip
 
 #: Largest sinkage ratio searched by the load balance: the wheel "cannot carry" a
 #: load that needs h/r at or beyond this value.
@@ -116,6 +116,7 @@ def sinkage_for_load(wheel: Wheel, soil: Soil, load, slip) -> np.ndarray:
     ok = ~(np.isnan(w) | np.isnan(s))
     if not ok.any():
         return out.reshape(shape)
+    _check_resolved(w[ok], s[ok], r, b, p)
     res = first_equilibrium(w[ok], s[ok], r, b, p)
     bad = np.flatnonzero(~res.carried)
     if bad.size:
@@ -126,6 +127,22 @@ def sinkage_for_load(wheel: Wheel, soil: Soil, load, slip) -> np.ndarray:
             f"at h/r = {res.peak_ratio[k]:.6g}, for h/r in (0, 1)")
     out[ok] = res.sinkage
     return out.reshape(shape)
+
+
+def _check_resolved(wi, si, r, b, p):
+    """Refuse loads the wheel carries below h/r = MIN_SINKAGE_RATIO (see forces.py): the
+    model is not accurate there (a load of 1e-20 N gave h = 5.6e-18 m and Fz = 6e-22 N)."""
+    fz_first = evaluate("forces", _GRID[0] * r, si, r, b, p, SCAN_QUADRATURE)[1]
+    cand = np.flatnonzero(~(wi > fz_first))  # Fz at the first grid point carries the rest
+    if not cand.size:
+        return
+    fz_min = evaluate("forces", MIN_SINKAGE_RATIO * r, si[cand], r, b, p)[1]
+    bad = np.flatnonzero(~(wi[cand] >= fz_min))
+    if bad.size:
+        i, f = cand[bad[0]], fz_min[bad[0]]
+        raise InputError(f"load {v.number_text(wi[i])} N is too small at slip {si[i]:g}: the "
+                         f"wheel (r={r:g} m, b={b:g} m) carries {f:g} N already at the smallest "
+                         f"sinkage the model resolves, h/r = {MIN_SINKAGE_RATIO:g}")
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,7 @@ from ...limits.load_limit import CriticalLoadGrid, critical_load
 from ...model.soil import Soil
 from ...model.wheel import Wheel
 from ..checks import SoilSpec, parse_soil
-from ..problems import Problem, Solved
+from ..problems import Problem, Solved, Work
 
 SECTIONS = ("soil", "critical_load")
 FORMATS = ("csv", "npz", "png")
@@ -71,10 +71,18 @@ def parse(err, table: dict, common: dict) -> CriticalLoadProblem:
                                width=grids["width"], slip=slip)
 
 
+def work(p: CriticalLoadProblem) -> Work:
+    """The size of a critical-load problem: radius x width critical loads."""
+    nr, nb = len(p.radius), len(p.width)
+    return Work("critical-load", nr * nb,
+                f"[critical_load] radius x width ({nr:,} x {nb:,})")
+
+
 def solve(p: CriticalLoadProblem, progress) -> Solved:
     """The critical loads of every radius x width, their table, arrays and figure."""
     grid = critical_load(soil=p.soil.soil, radius=np.asarray(p.radius)[:, None],
-                         width=np.asarray(p.width)[None, :], slip=p.slip, progress=progress)
+                         width=np.asarray(p.width)[None, :], slip=p.slip, progress=progress,
+                         max_points=len(p.radius) * len(p.width))  # checked by work()
     status, counts = np.unique(grid.status, return_counts=True)
     ok = grid.status == "optimal"
     results = {"shape": list(grid.shape), "points": int(grid.load.size),
