@@ -191,6 +191,23 @@ def test_cli_forces_random_arguments(slow):
 
 
 @pytest.mark.parametrize("slow", PROFILES)
+def test_cli_limit_random_arguments(slow):
+    @budget(slow, 25)
+    @given(argv=argv_of("limit", {}, {**WHEEL_OPTIONS, "--slip": SLIPS},
+                        flags=("--json", "--load")))
+    @example(argv=["limit", "--slip", "-0.5,0.5", "--json", "--load"])
+    @example(argv=["limit", "--slip", "-1e-3", "--soil", "lunar", "--radius", "1e308"])
+    def prop(argv):
+        code, out, err = run_cli(argv)
+        check_outcome(code, out, err, argv)
+        if code == 0 and "--json" in argv:
+            lim = strict_json(out)["limit"]
+            assert lim["status"] == "optimal"
+            assert 0.0 < lim["sinkage_ratio"] < 1.0 and -1.0 <= lim["worst_slip"] <= 1.0
+    prop()
+
+
+@pytest.mark.parametrize("slow", PROFILES)
 def test_cli_sinkage_random_arguments(slow):
     @budget(slow, 40)
     @given(argv=argv_of("sinkage", {"--load": LOADS, "--slip": SLIPS},
