@@ -38,6 +38,10 @@ Two back ends are provided:
 Conventions (``model.md``, equations 1--8)
 ------------------------------------------
 * ``theta_f = arccos(1 - h/r)``, evaluated as ``2 asin(sqrt(h / (2 r)))``.
+* slip-dependent sinkage exponent (Ding et al., 2011): ``n(s) = n + n_slip_driving s``
+  for ``s >= 0`` and ``n + n_slip_braking |s|`` for ``s < 0``; it replaces ``n``
+  everywhere below (both zero: the constant ``n`` of the paper, computed exactly as
+  before).
 * ``k = (k_c / b + k_phi) r**n``.
 * front (``theta_m <= theta <= theta_f``):
   ``sigma = k (cos(theta) - cos(theta_f))**n``;
@@ -415,7 +419,8 @@ def _forces_scipy(radius, width, n, k_mod, cohesion, tan_phi, K, sinkage, slip, 
 # ---------------------------------------------------------------------------
 
 
-def _forces_mpmath(radius, width, n, k_c, k_phi, cohesion, phi_deg, K, sinkage, slip, c1, c2):
+def _forces_mpmath(radius, width, n, k_c, k_phi, cohesion, phi_deg, K, sinkage, slip, c1, c2,
+                   n_slope=0.0):
     mp = mpmath.mp
     # float geometry only to place the (non-critical) boundary-layer points
     theta_f_d, theta_m_d = _geometry(radius, sinkage, c1, c2, slip)
@@ -425,8 +430,10 @@ def _forces_mpmath(radius, width, n, k_c, k_phi, cohesion, phi_deg, K, sinkage, 
 
     with mp.workdps(MPMATH_DPS + 15):
         mpf = mpmath.mpf
-        r, b, nn, K_ = mpf(radius), mpf(width), mpf(n), mpf(K)
+        r, b, K_ = mpf(radius), mpf(width), mpf(K)
         s = mpf(slip)
+        # n(s) = n + n_slope |s|, n_slope the driving or braking slope of the slip's sign
+        nn = mpf(n) + mpf(n_slope) * abs(s)
         c = mpf(cohesion)
         tan_phi = mpmath.tan(mpf(phi_deg) * mpmath.pi / 180)
         k_mod = (mpf(k_c) / b + mpf(k_phi)) * r ** nn
@@ -524,7 +531,8 @@ def _forces_mpmath(radius, width, n, k_c, k_phi, cohesion, phi_deg, K, sinkage, 
 
 
 def reference_forces(radius, width, n, k_c, k_phi, cohesion, friction_angle_deg, K, c1, c2,
-                     sinkage, slip, method="scipy"):
+                     sinkage, slip, method="scipy", *, n_slip_driving=0.0,
+                     n_slip_braking=0.0):
     """Reference drawbar pull, vertical force and torque of a rigid wheel.
 
     Parameters
@@ -550,6 +558,10 @@ def reference_forces(radius, width, n, k_c, k_phi, cohesion, friction_angle_deg,
         Slip ``s`` in ``[-1, 1]`` (negative: braking).
     method : {"scipy", "mpmath"}
         Back end, see the module docstring.
+    n_slip_driving, n_slip_braking : float
+        Slopes of the slip-dependent sinkage exponent (Ding et al., 2011):
+        ``n(s) = n + n_slip_driving s`` for ``s >= 0``, ``n + n_slip_braking |s|``
+        for ``s < 0``; ``n(s)`` must be positive. Default 0: the constant ``n``.
 
     Returns
     -------
@@ -568,14 +580,18 @@ def reference_forces(radius, width, n, k_c, k_phi, cohesion, friction_angle_deg,
     k_c, k_phi, cohesion = float(k_c), float(k_phi), float(cohesion)
     friction_angle_deg, K = float(friction_angle_deg), float(K)
     c1, c2, sinkage, slip = float(c1), float(c2), float(sinkage), float(slip)
+    slope = float(n_slip_driving) if slip >= 0.0 else float(n_slip_braking)
+    n_base = n
+    if slope != 0.0:  # n(s); with both slopes zero n is used exactly as given
+        n = n + slope * abs(slip)
     if not (width > 0 and K > 0 and n > 0):
-        raise ValueError("width, K and n must be positive")
+        raise ValueError("width, K and the sinkage exponent n(s) must be positive")
     if method == "scipy":
         k_mod = (k_c / width + k_phi) * radius**n
         tan_phi = math.tan(math.radians(friction_angle_deg))
         return _forces_scipy(radius, width, n, k_mod, cohesion, tan_phi, K, sinkage, slip,
                              c1, c2)
     if method == "mpmath":
-        return _forces_mpmath(radius, width, n, k_c, k_phi, cohesion, friction_angle_deg, K,
-                              sinkage, slip, c1, c2)
+        return _forces_mpmath(radius, width, n_base, k_c, k_phi, cohesion, friction_angle_deg,
+                              K, sinkage, slip, c1, c2, slope)
     raise ValueError(f"unknown method {method!r}")

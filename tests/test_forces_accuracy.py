@@ -18,6 +18,10 @@ Domain (issue 2): h/r in [0.005, 0.95], s in [-1, 1] including -1, 0 and 1
 exactly, n in [0.5, 1.6], r in [0.02, 2] m, K in [0.005, 0.05] m,
 b in [0.05, 0.5] m, c in [0, 5000] Pa, phi in [15, 45] deg, the k_c, k_phi of
 the paper's two soils (model.md table).
+
+Slip-dependent sinkage exponent (issue 13): n(s) = n + n_slip_driving s (s >= 0),
+n + n_slip_braking |s| (s < 0), with n(s) anywhere in [0.2, 3.0] (below and above
+the constant-n range: the graded rules absorb the end-point singularity x^n(s)).
 """
 
 from __future__ import annotations
@@ -75,13 +79,22 @@ class Case:
     c2: float
     hr: float
     s: float
+    n_drive: float = 0.0  # n_slip_driving
+    n_brake: float = 0.0  # n_slip_braking
 
     @property
     def sinkage(self) -> float:
         return self.hr * self.r
 
+    @property
+    def exponent(self) -> float:
+        """n(s) at this case's slip."""
+        return self.n + (self.n_drive * self.s if self.s >= 0 else -self.n_brake * self.s)
+
     def describe(self) -> str:
-        return (f"r={self.r:.6g} b={self.b:.4g} K={self.K:.6g} n={self.n:.6g} "
+        slope = (f" n_slip=({self.n_drive:.6g}, {self.n_brake:.6g}) n(s)={self.exponent:.6g}"
+                 if self.n_drive or self.n_brake else "")
+        return (f"r={self.r:.6g} b={self.b:.4g} K={self.K:.6g} n={self.n:.6g}{slope} "
                 f"c={self.cohesion:.6g} phi={self.phi:.6g} k_c={self.k_c:g} "
                 f"h/r={self.hr:.9g} s={self.s:.12g}")
 
@@ -90,13 +103,15 @@ class Case:
 def _reference(case: Case):
     """Reference forces, cached for the session (the sample is reused by tests)."""
     return reference_forces(case.r, case.b, case.n, case.k_c, case.k_phi, case.cohesion,
-                            case.phi, case.K, case.c1, case.c2, case.sinkage, case.s)
+                            case.phi, case.K, case.c1, case.c2, case.sinkage, case.s,
+                            n_slip_driving=case.n_drive, n_slip_braking=case.n_brake)
 
 
 def _soil(case: Case):
     return tracopt.Soil(n=case.n, k_c=case.k_c, k_phi=case.k_phi, cohesion=case.cohesion,
                         friction_angle=case.phi, shear_deformation_modulus=case.K,
-                        c1=case.c1, c2=case.c2)
+                        c1=case.c1, c2=case.c2, n_slip_driving=case.n_drive,
+                        n_slip_braking=case.n_brake)
 
 
 def _scalar(x) -> float:
@@ -376,3 +391,123 @@ def test_entry_and_max_stress_angles_broadcast_grid(soil_name):
     np.testing.assert_allclose(tm, (0.3 + 0.2 * GRID_SLIPS) * expected_tf, rtol=ANGLE_RTOL,
                                atol=0)
 
+
+
+# ------------------------------------------------------------------------------------
+# slip-dependent sinkage exponent n(s) (issue 13, after Ding et al., 2011)
+# ------------------------------------------------------------------------------------
+
+#: Range of n(s) over which the accuracy claim is extended (docs/model.md, Accuracy).
+EXPONENT_RANGE = (0.2, 3.0)
+
+
+def _slip_exponent_cases(count: int, seed: int) -> list[Case]:
+    """The random sample of :func:`_random_cases` with slip-dependent exponents.
+
+    n is drawn from [0.2, 1.6] and n + n_slip_driving, n + n_slip_braking (the exponents
+    at s = 1 and s = -1) uniformly from EXPONENT_RANGE, so that n(s), linear in |s| on
+    each side, covers [0.2, 3.0] and the special slips (-1, 0, 1, near -1, tiny) and
+    sinkages of the sample meet both its ends.
+    """
+    rng = np.random.default_rng(seed)
+    out = []
+    for case in _random_cases(count, seed):
+        n = rng.uniform(0.2, 1.6)
+        n_drive = rng.uniform(*EXPONENT_RANGE) - n
+        n_brake = rng.uniform(*EXPONENT_RANGE) - n
+        out.append(Case(case.r, case.b, n, case.k_c, case.k_phi, case.cohesion, case.phi,
+                        case.K, case.c1, case.c2, case.hr, case.s, n_drive, n_brake))
+    return out
+
+
+def test_slip_exponent_sample_spans_the_exponent_range():
+    """The sample below meets both ends of the claimed n(s) range."""
+    exps = [c.exponent for c in _slip_exponent_cases(200, seed=2011)]
+    assert min(exps) < 0.3 and max(exps) > 2.8
+    assert all(EXPONENT_RANGE[0] <= x <= EXPONENT_RANGE[1] for x in exps)
+
+
+def test_wheel_forces_match_reference_slip_exponent_random_sample():
+    """40 random points with n(s) in [0.2, 3] (fast)."""
+    _assert_accurate(_slip_exponent_cases(40, seed=2011), "n(s) random sample (40)")
+
+
+@pytest.mark.slow
+def test_wheel_forces_match_reference_slip_exponent_large_random_sample():
+    """1000 random points with n(s) in [0.2, 3]."""
+    _assert_accurate(_slip_exponent_cases(1000, seed=2010), "n(s) random sample (1000)")
+
+
+def _slip_exponent_corner_cases() -> list[Case]:
+    """Corners of (r, K, h/r) x s in {-1, 1} with n(s) at both ends of its range (the
+    other branch's exponent at the other end), both soils' moduli."""
+    lo, hi = EXPONENT_RANGE
+    cases = []
+    for base in _corner_cases():
+        if base.s == 0.0 or base.n != 0.5:
+            continue
+        for target in (lo, hi):
+            other = hi if target == lo else lo
+            n_drive, n_brake = ((target - 0.5, other - 0.5) if base.s > 0
+                                else (other - 0.5, target - 0.5))
+            cases.append(Case(base.r, base.b, 0.5, base.k_c, base.k_phi, base.cohesion,
+                              base.phi, base.K, base.c1, base.c2, base.hr, base.s,
+                              n_drive, n_brake))
+    return cases
+
+
+def test_wheel_forces_match_reference_slip_exponent_corners():
+    """n(s) = 0.2 and 3.0 at the corners of r, K and h/r, at s = -1 and 1 (64 points)."""
+    cases = _slip_exponent_corner_cases()
+    assert len(cases) == 64
+    _assert_accurate(cases, "n(s) domain corners (64)")
+
+
+def test_wheel_forces_match_reference_slip_exponent_strong_braking():
+    """Deep sinkage under strong braking, where skidding wheels sink (n(-1) up to 3)."""
+    cases = [Case(c.r, c.b, c.n, c.k_c, c.k_phi, c.cohesion, c.phi, c.K, c.c1, c.c2, c.hr,
+                  c.s, 0.3, n_brake)
+             for c in _strong_braking_cases(full=False) if c.n == 0.5
+             for n_brake in (-0.3, 2.5)]
+    _assert_accurate(cases, "n(s) strong braking, deep sinkage (48)")
+
+
+def test_slip_exponent_symbolic_functions_match_reference():
+    """The symbolic functions (general, and the braking layouts an NLP uses) carry
+    n(s) like the compiled engine: 1e-9 against the reference."""
+    from tracopt.model.contact import force_function
+
+    cases = _slip_exponent_cases(30, seed=7) + _sign_change_cases(10, seed=17)
+    worst = 0.0
+    for k, case in enumerate(cases):
+        if k >= 30:  # a sign change of j, with n(s) != n
+            case = Case(*[getattr(case, f) for f in ("r", "b", "n", "k_c", "k_phi", "cohesion",
+                                                     "phi", "K", "c1", "c2", "hr", "s")],
+                        0.4, 1.3)
+        p = _soil(case).parameter_vector()
+        modes = ["general"] + (["braking_root"] if k >= 30 else [])
+        for mode in modes:
+            dp, fz, t = (float(v) for v in force_function(mode)(case.sinkage, case.s, case.r,
+                                                                 case.b, p)[:3])
+            worst = max(worst, *_errors(dp, fz, t, _reference(case)))
+    print(f"symbolic n(s): {len(cases)} points, max relative error {worst:.3e}")
+    assert worst <= RTOL
+
+
+def test_slip_exponent_enters_like_a_constant_exponent_at_each_slip():
+    """At every state, n(s) acts as the constant exponent n(s): a soil with slopes gives
+    the forces of the soil with n = n(s) and no slopes (both r^n and the stress law)."""
+    wheel = tracopt.Wheel(0.058, 0.05)
+    base = tracopt.soils.get("dry-sand").replace(n=0.7, n_slip_driving=0.4,
+                                                 n_slip_braking=1.1)
+    slips = np.array([-1.0, -0.6, -0.05, 0.0, 0.3, 0.9])
+    h = 0.02
+    with_slopes = tracopt.wheel_forces(wheel, base, h, slips)
+    for i, s in enumerate(slips):
+        const = base.replace(n=base.sinkage_exponent(s), n_slip_driving=0.0,
+                             n_slip_braking=0.0)
+        one = tracopt.wheel_forces(wheel, const, h, s)
+        for name in ("drawbar_pull", "vertical_force", "torque"):
+            # the same expressions at the same exponent, up to its rounding (n + slope s)
+            assert float(getattr(one, name)) == pytest.approx(
+                float(getattr(with_slopes, name)[i]), rel=1e-13, abs=1e-13), (name, s)

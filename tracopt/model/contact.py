@@ -148,9 +148,9 @@ def contact_forces(sinkage, slip, radius, width, soil, *, mode="general",
         Slip s in [-1, 1] (Eq. 3): driving for s >= 0, braking for s < 0.
     radius, width : SX [m]
         Wheel radius r and width b.
-    soil : sequence of 8 SX
-        Soil parameters in :data:`tracopt.model.soil.SOIL_PARAMETERS` order, the friction
-        angle in radians.
+    soil : sequence of SX
+        Soil parameters in :data:`tracopt.model.soil.SOIL_PARAMETERS` order (10 of them),
+        the friction angle in radians.
     mode : Mode or str
         :class:`Mode` or its value: "driving" and "braking" build only one branch
         (valid for s >= 0, resp. s < 0); "general" selects between them with
@@ -168,6 +168,9 @@ def contact_forces(sinkage, slip, radius, width, soil, *, mode="general",
 
     Notes
     -----
+    The normal stress of Eq. (5) uses the sinkage exponent at the state's slip,
+    n(s) = n + n_slip_driving s (s >= 0) or n + n_slip_braking |s| (s < 0); with both
+    slopes zero it is the constant n of the paper.
     DP = r b int_0^theta_f (tau cos theta - sigma sin theta) dtheta (Eq. 1),
     Fz = r b int_0^theta_f (tau sin theta + sigma cos theta) dtheta (Eq. 2, sign
     corrected), T = r^2 b int_0^theta_f tau dtheta.
@@ -190,33 +193,41 @@ def contact_forces(sinkage, slip, radius, width, soil, *, mode="general",
     mode = Mode.of(mode)
     if len(soil) != len(SOIL_PARAMETERS):
         raise InputError(f"soil must have {len(SOIL_PARAMETERS)} entries {SOIL_PARAMETERS}")
-    n, k_c, k_phi, cohesion, phi, modulus, c1, c2 = (soil[i] for i in range(8))
+    n, k_c, k_phi, cohesion, phi, modulus, c1, c2, n_drive, n_brake = (
+        soil[i] for i in range(len(SOIL_PARAMETERS)))
     theta_f = st.entry_angle(sinkage, radius)
     theta_m = st.max_stress_angle(theta_f, slip, c1, c2)
-    k = st.stress_modulus(radius, width, n, k_c, k_phi)
     tan_phi = ca.tan(phi)
 
     sin_f, cos_f = ca.sin(theta_f), ca.cos(theta_f)
 
-    def stresses(theta, depth_front, region, shear):
-        trig = st.DepthTrig(depth_front, sin_f, cos_f)
-        if region is Region.FRONT:
-            stress_trig = trig
-        else:
-            front = False if region is Region.REAR else theta >= theta_m
-            depth = st.mapped_depth(theta, theta_f, theta_m, front, depth_front)
-            stress_trig = st.DepthTrig(depth, sin_f, cos_f)
-        sigma = st.normal_stress(k, n, stress_trig.cos_difference())
-        tau = (cohesion + sigma * tan_phi) * shear(depth_front, trig.sin_difference())
-        c, s_ = trig.cos_sin()
-        return (tau * c - sigma * s_, tau * s_ + sigma * c, tau)
+    def integrand(n_s):
+        """The stresses at the sinkage exponent n_s of a branch (Eq. 5 with n(s))."""
+        k = st.stress_modulus(radius, width, n_s, k_c, k_phi)
+
+        def stresses(theta, depth_front, region, shear):
+            trig = st.DepthTrig(depth_front, sin_f, cos_f)
+            if region is Region.FRONT:
+                stress_trig = trig
+            else:
+                front = False if region is Region.REAR else theta >= theta_m
+                depth = st.mapped_depth(theta, theta_f, theta_m, front, depth_front)
+                stress_trig = st.DepthTrig(depth, sin_f, cos_f)
+            sigma = st.normal_stress(k, n_s, stress_trig.cos_difference())
+            tau = (cohesion + sigma * tan_phi) * shear(depth_front, trig.sin_difference())
+            c, s_ = trig.cos_sin()
+            return (tau * c - sigma * s_, tau * s_ + sigma * c, tau)
+
+        return stresses
 
     driving = braking = None
     if mode.drives:
+        stresses = integrand(st.sinkage_exponent_driving(n, n_drive, slip))
         driving = driving_integrals(theta_f, theta_m, slip, radius, modulus, stresses,
                            quadrature or DRIVING_QUADRATURE)
     if mode.brakes:
         layout = mode.layout
+        stresses = integrand(st.sinkage_exponent_braking(n, n_brake, slip))
         braking = braking_integrals(theta_f, theta_m, slip, radius, modulus, stresses,
                            quadrature or BRAKING_QUADRATURES[layout and layout.value], layout)
     if mode is Mode.GENERAL:
@@ -248,7 +259,7 @@ def force_function(mode: Mode | str = "general",
     Returns
     -------
     casadi.Function
-        Inputs ``h`` [m], ``s`` [-], ``r`` [m], ``b`` [m], ``soil`` (8-vector in
+        Inputs ``h`` [m], ``s`` [-], ``r`` [m], ``b`` [m], ``soil`` (10-vector in
         :data:`tracopt.model.soil.SOIL_PARAMETERS` order, phi in rad); outputs ``DP``
         [N], ``Fz`` [N], ``T`` [N m], ``theta_f`` [rad], ``theta_m`` [rad]; named
         ``tracopt_forces_<mode>``. Built once per mode and quadrature.
@@ -298,9 +309,12 @@ def stress_expressions(theta, sinkage, slip, radius, width, soil):
     >>> [round(float(v)) for v in f(0.3)]  # sigma, tau [Pa] at theta = 0.3 rad
     [15695, 3797]
     """
-    n, k_c, k_phi, cohesion, phi, modulus, c1, c2 = (soil[i] for i in range(8))
+    n, k_c, k_phi, cohesion, phi, modulus, c1, c2, n_drive, n_brake = (
+        soil[i] for i in range(len(SOIL_PARAMETERS)))
     theta_f = st.entry_angle(sinkage, radius)
     theta_m = st.max_stress_angle(theta_f, slip, c1, c2)
+    n = ca.if_else(slip >= 0, st.sinkage_exponent_driving(n, n_drive, slip),
+                   st.sinkage_exponent_braking(n, n_brake, slip))
     k = st.stress_modulus(radius, width, n, k_c, k_phi)
     sin_f, cos_f = ca.sin(theta_f), ca.cos(theta_f)
     depth_front = theta_f - theta

@@ -7,6 +7,10 @@ References
    swapped, see docs/model.md).
 .. [2] M. G. Bekker, *Introduction to Terrain-Vehicle Systems*, 1969.
 .. [3] J. Y. Wong, *Theory of Ground Vehicles*, 4th ed., Wiley, 2008.
+.. [4] L. Ding, H. Gao, Z. Deng, K. Nagatani, K. Yoshida, "Experimental study and
+   analysis on driving wheels' performance for planetary exploration rovers moving in
+   deformable soil", Journal of Terramechanics 48(1), 27-45, 2011 (the slip-dependent
+   sinkage exponent).
 """
 
 from __future__ import annotations
@@ -15,6 +19,8 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from typing import ClassVar
+
+import numpy as np
 
 from ..common import validation as v
 from ..common.errors import InputError
@@ -29,6 +35,8 @@ SOIL_PARAMETERS = (
     "shear_deformation_modulus",
     "c1",
     "c2",
+    "n_slip_driving",
+    "n_slip_braking",
 )
 
 
@@ -55,13 +63,19 @@ class Soil:
         Coefficients of the maximum-stress angle theta_m = (c1 + c2 s) theta_f, Eq. (6).
         They must keep theta_m strictly inside the contact for every slip in [-1, 1]:
         c2 >= 0, c1 - c2 > 0 and c1 + c2 < 1.
+    n_slip_driving, n_slip_braking : float [-], optional
+        Growth of the sinkage exponent with slip, n(s) = n + n_slip_driving s for
+        s >= 0 and n + n_slip_braking |s| for s < 0 (after [4]); default 0, the
+        constant exponent of [1]. Either sign is allowed as long as n(s) > 0 for every
+        slip in [-1, 1], i.e. n + n_slip_driving > 0 and n + n_slip_braking > 0.
     name : str, optional
         A label, used in reports.
 
     Notes
     -----
     The normal-stress modulus enters the model as k = (k_c / b + k_phi) r^n, Eq. (5);
-    k_c and k_phi must not both be zero.
+    k_c and k_phi must not both be zero. With a slip-dependent exponent, n(s) replaces
+    n in both places of Eq. (5), in r^n and in (cos theta - cos theta_f)^n, as in [4].
 
     Examples
     --------
@@ -85,6 +99,8 @@ class Soil:
     shear_deformation_modulus: float
     c1: float = 0.4
     c2: float = 0.15
+    n_slip_driving: float = 0.0
+    n_slip_braking: float = 0.0
     name: str = ""
 
     #: Names of the model parameters, in the order of :meth:`parameter_vector`.
@@ -102,6 +118,8 @@ class Soil:
                                                     self.shear_deformation_modulus, " m"),
             "c1": v.open_interval("c1", self.c1, 0.0, 1.0),
             "c2": v.nonnegative("c2", self.c2),
+            "n_slip_driving": v.real("n_slip_driving", self.n_slip_driving),
+            "n_slip_braking": v.real("n_slip_braking", self.n_slip_braking),
         }
         if checked["k_c"] == 0.0 and checked["k_phi"] == 0.0:
             raise InputError("k_c and k_phi must not both be 0: the soil would carry no load")
@@ -113,6 +131,13 @@ class Soil:
             raise InputError(
                 f"c1 + c2 must be < 1 so that theta_m < theta_f at slip 1, got "
                 f"c1={checked['c1']:g}, c2={checked['c2']:g}")
+        for key, end in (("n_slip_driving", "n(1) = n + n_slip_driving"),
+                         ("n_slip_braking", "n(-1) = n + n_slip_braking")):
+            if not checked["n"] + checked[key] > 0.0:
+                raise InputError(
+                    f"{key} must keep the sinkage exponent > 0 for every slip in [-1, 1], "
+                    f"i.e. {key} > -n = {-checked['n']:g}: {end} = "
+                    f"{checked['n'] + checked[key]:g}, got {key}={checked[key]:g}")
         if not isinstance(self.name, str):
             raise InputError(f"name must be a string, got {self.name!r}")
         for key, value in checked.items():
@@ -122,6 +147,22 @@ class Soil:
     def friction_angle_rad(self) -> float:
         """Internal friction angle phi [rad]."""
         return math.radians(self.friction_angle)
+
+    def sinkage_exponent(self, slip):
+        """The sinkage exponent n(s) [-] at ``slip`` (float or array), after [4].
+
+        n(s) = n + n_slip_driving s for s >= 0, n + n_slip_braking |s| for s < 0.
+
+        Examples
+        --------
+        >>> soil = Soil(0.8, 900, 1523.4e3, 1000, 28, 0.025, n_slip_driving=0.3,
+        ...             n_slip_braking=1.2)
+        >>> [round(soil.sinkage_exponent(s), 12) for s in (-1.0, -0.5, 0.0, 0.5)]
+        [2.0, 1.4, 0.8, 0.95]
+        """
+        s = np.asarray(slip, dtype=float)
+        out = self.n + np.where(s >= 0, self.n_slip_driving * s, -self.n_slip_braking * s)
+        return float(out) if out.ndim == 0 else out
 
     def replace(self, **changes) -> Soil:
         """Return a copy with some parameters changed (validated again)."""
@@ -138,7 +179,7 @@ class Soil:
         >>> soil = Soil(n=1.0, k_c=1379, k_phi=814.4e3, cohesion=170, friction_angle=35,
         ...             shear_deformation_modulus=0.0178)
         >>> [round(x, 4) for x in soil.parameter_vector()]
-        [1.0, 1379.0, 814400.0, 170.0, 0.6109, 0.0178, 0.4, 0.15]
+        [1.0, 1379.0, 814400.0, 170.0, 0.6109, 0.0178, 0.4, 0.15, 0.0, 0.0]
         """
         return [math.radians(value) if key == "friction_angle" else value
                 for key, value in self.as_dict().items()]

@@ -42,6 +42,7 @@ from .soil import Soil
 
 __all__ = [
     "COLUMNS",
+    "OPTIONAL",
     "UNITS",
     "SoilDataError",
     "SoilRecord",
@@ -67,12 +68,17 @@ UNITS: dict[str, str | None] = {
     "shear_deformation_modulus": "m",
     "c1": "-",
     "c2": "-",
+    "n_slip_driving": "-",
+    "n_slip_braking": "-",
     "source": None,
     "notes": None,
 }
 
 #: Column names in file order.
 COLUMNS: tuple[str, ...] = tuple(UNITS)
+#: Columns a file may leave out (header and rows): the slopes of the slip-dependent
+#: sinkage exponent n(s) (Ding et al., 2011), 0 when absent or empty.
+OPTIONAL: tuple[str, ...] = ("n_slip_driving", "n_slip_braking")
 
 _NUMERIC = Soil.parameter_names
 _REQUIRED_TEXT = ("description", "source")
@@ -166,7 +172,7 @@ def _parse(text: str, origin: str) -> list[SoilRecord]:
     reader = csv.reader(io.StringIO(text), strict=True)
     records: list[SoilRecord] = []
     first_line: dict[str, int] = {}
-    expected_header = [_header_cell(c) for c in COLUMNS]
+    columns = COLUMNS
     header_seen = False
     end = 0
     while True:
@@ -182,36 +188,44 @@ def _parse(text: str, origin: str) -> list[SoilRecord]:
             continue  # blank line
         cells = [cell.strip() for cell in row]
         if not header_seen:
-            _check_header(cells, expected_header, origin, start)
+            columns = _check_header(cells, origin, start)
             header_seen = True
             continue
-        if len(cells) != len(COLUMNS):
-            if len(cells) < len(COLUMNS):
-                column = COLUMNS[len(cells)]
-                reason = (f"{len(cells)} fields, expected {len(COLUMNS)}: "
+        if len(cells) != len(columns):
+            if len(cells) < len(columns):
+                column = columns[len(cells)]
+                reason = (f"{len(cells)} fields, expected {len(columns)}: "
                           f"column {column!r} and after are missing")
             else:
                 column = None
-                reason = f"{len(cells)} fields, expected {len(COLUMNS)}: extra fields at the end"
+                reason = f"{len(cells)} fields, expected {len(columns)}: extra fields at the end"
             raise SoilDataError(origin, start, column, reason)
-        fields = dict(zip(COLUMNS, cells))
+        fields = dict(zip(columns, cells))
         records.append(_record(fields, origin, start, first_line))
     if not header_seen:
         raise SoilDataError(origin, 1, None, "empty file: no header row")
     return records
 
 
-def _check_header(cells: list[str], expected: list[str], origin: str, line: int) -> None:
+def _check_header(cells: list[str], origin: str, line: int) -> tuple[str, ...]:
+    """The columns of a file from its header: :data:`COLUMNS`, or those without the
+    :data:`OPTIONAL` ones; anything else is a :class:`SoilDataError`."""
+    columns = COLUMNS
+    optional_cell = _header_cell(OPTIONAL[0])
+    if optional_cell not in cells:  # a file without the optional columns
+        columns = tuple(c for c in COLUMNS if c not in OPTIONAL)
+    expected = [_header_cell(c) for c in columns]
     for i, want in enumerate(expected):
         got = cells[i] if i < len(cells) else None
         if got != want:
             shown = "nothing" if got is None else repr(got)
-            raise SoilDataError(origin, line, COLUMNS[i],
+            raise SoilDataError(origin, line, columns[i],
                                 f"header cell {i + 1} must be {want!r}, got {shown}")
     if len(cells) > len(expected):
         raise SoilDataError(origin, line, None,
                             f"header has {len(cells)} cells, expected {len(expected)}: "
                             f"{', '.join(expected)}")
+    return columns
 
 
 def _record(fields: dict[str, str], origin: str, line: int,
@@ -230,7 +244,10 @@ def _record(fields: dict[str, str], origin: str, line: int,
             raise SoilDataError(origin, line, column, f"{column} is empty; every row needs {what}")
     values: dict[str, float] = {}
     for column in _NUMERIC:
-        cell = fields[column]
+        cell = fields.get(column, "")
+        if not cell and column in OPTIONAL:
+            values[column] = 0.0  # constant sinkage exponent
+            continue
         if not cell:
             raise SoilDataError(origin, line, column, f"{column} is empty")
         try:
@@ -256,7 +273,9 @@ def read_soils(path: str | os.PathLike) -> list[SoilRecord]:
     ----------
     path : str or path-like
         A UTF-8 CSV file whose header is exactly that of ``tracopt/model/data/soils.csv``
-        (:data:`COLUMNS` with their units, e.g. ``cohesion [Pa]``). Blank lines are
+        (:data:`COLUMNS` with their units, e.g. ``cohesion [Pa]``), with or without the
+        :data:`OPTIONAL` columns ``n_slip_driving [-],n_slip_braking [-]`` after
+        ``c2 [-]`` (absent or empty: 0, a constant sinkage exponent). Blank lines are
         ignored.
 
     Returns

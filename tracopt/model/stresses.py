@@ -16,6 +16,9 @@ References
 .. [3] Z. Janosi, B. Hanamoto, "The analytical determination of drawbar pull as a
    function of slip for tracked vehicles in deformable soils", 1961.
 .. [4] M. G. Bekker, *Theory of Land Locomotion*, 1956.
+.. [5] L. Ding, H. Gao, Z. Deng, K. Nagatani, K. Yoshida, "Experimental study and
+   analysis on driving wheels' performance for planetary exploration rovers moving in
+   deformable soil", Journal of Terramechanics 48(1), 27-45, 2011.
 """
 
 from __future__ import annotations
@@ -51,8 +54,26 @@ def max_stress_angle(theta_f, slip, c1, c2):
     return (c1 + c2 * slip) * theta_f
 
 
+def sinkage_exponent_driving(n, n_slip_driving, slip):
+    """Sinkage exponent n(s) = n + n_slip_driving s for driving, s >= 0 (after [5]).
+
+    With n_slip_driving = 0 this is n itself, exactly (n + 0 s = n in floating point),
+    so the constant exponent of [1] is reproduced to the last bit.
+    """
+    return n + n_slip_driving * slip
+
+
+def sinkage_exponent_braking(n, n_slip_braking, slip):
+    """Sinkage exponent n(s) = n + n_slip_braking |s| for braking, s < 0 (after [5])."""
+    return n - n_slip_braking * slip
+
+
 def stress_modulus(radius, width, n, k_c, k_phi):
-    """Bekker modulus k = (k_c / b + k_phi) r^n [Pa], Eq. (5) in [1] with [4]."""
+    """Bekker modulus k = (k_c / b + k_phi) r^n [Pa], Eq. (5) in [1] with [4].
+
+    ``n`` is the exponent at the state's slip (:func:`sinkage_exponent_driving`,
+    :func:`sinkage_exponent_braking`): a slip-dependent n(s) enters r^n too [5].
+    """
     return (k_c / width + k_phi) * radius**n
 
 

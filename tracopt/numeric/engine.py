@@ -128,7 +128,7 @@ def evaluate(kind: str, sinkage, slip, radius, width, soil,
         second derivatives in (h, s) (see :func:`drawbar_pull_derivatives`).
     sinkage, slip, radius, width : array_like
         Broadcast together (and with ``soil``).
-    soil : array_like, shape (..., 8)
+    soil : array_like, shape (..., len(SOIL_PARAMETERS))
         Soil parameters in :data:`tracopt.model.soil.SOIL_PARAMETERS` order (phi in rad).
 
     Returns

@@ -150,8 +150,8 @@ class LoadBalance(_SinkageModel):
         """
         h = ca.SX.sym("h")
         s, r, b = ca.SX.sym("s"), ca.SX.sym("r"), ca.SX.sym("b")
-        p = ca.SX.sym("soil", 8)
-        res = self.residual(h, s, r, b, [p[i] for i in range(8)]) / self.load
+        p = ca.SX.sym("soil", len(Soil.parameter_names))
+        res = self.residual(h, s, r, b, [p[i] for i in range(p.numel())]) / self.load
         g = ca.Function("load_balance", [h, ca.vertcat(s, r, b, p)], [res])
         solver = ca.rootfinder("load_balance_solver", "newton", g,
                                {"abstol": 1e-13, "max_iter": 50, "error_on_fail": True})
