@@ -40,7 +40,8 @@ LUNAR = {"k_c": 1379.0, "k_phi": 814.4e3, "cohesion": 170.0, "friction_angle_deg
 def _call(p, method="scipy"):
     return reference_forces(p["r"], p["b"], p["n"], p["k_c"], p["k_phi"], p["cohesion"],
                             p["phi"], p["K"], p["c1"], p["c2"], p["hr"] * p["r"], p["s"],
-                            method=method)
+                            method=method, n_slip_driving=p.get("n_slip_driving", 0.0),
+                            n_slip_braking=p.get("n_slip_braking", 0.0))
 
 
 def _point(**kw):
@@ -313,3 +314,75 @@ def test_reference_locked_limit_is_continuous(p):
     for eps in (1e-6, 1e-9):
         f = _call(dict(p, s=-1.0 + eps))
         assert max(_rel_errors(f, f1)[:3]) < 50 * eps
+
+
+# ---------------------------------------------------------------------------
+# slip-dependent sinkage exponent n(s) (Ding et al., 2011; issue 13)
+# ---------------------------------------------------------------------------
+
+# n(s) = n + n_slip_driving s (s >= 0), n + n_slip_braking |s| (s < 0), at both ends of
+# the range the package claims (0.2 .. 3) and in between
+SLIP_EXPONENT_POINTS = {
+    "driving_exponent_2p9": _point(n=0.7, n_slip_driving=2.2, hr=0.4, s=1.0),
+    "driving_exponent_0p2": _point(n=0.6, n_slip_driving=-0.5, hr=0.1, s=0.8, r=0.5, K=0.005),
+    "locked_exponent_3": _point(n=0.8, n_slip_braking=2.2, hr=0.86, s=-1.0, r=0.058, b=0.05),
+    "braking_root_exponent_1p7": _point(n=1.0, n_slip_braking=3.5, k_c=1379.0,
+                                        k_phi=814.4e3, cohesion=170.0, phi=35.0, K=0.0178,
+                                        hr=0.5, s=-0.2),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SLIP_EXPONENT_POINTS))
+def test_slip_exponent_scipy_matches_mpmath_30_digits(name):
+    """n(s) computed separately by each back end (float, and 45-digit mpmath)."""
+    p = SLIP_EXPONENT_POINTS[name]
+    errs = _rel_errors(_call(p, "scipy"), _call(p, "mpmath"))
+    assert max(errs) <= REF_RTOL, f"{name}: DP, Fz, T, |T| errors {errs}"
+
+
+@pytest.mark.parametrize("n, slope, s", [(0.5, 1.0, 0.5), (0.25, 0.75, 1.0),
+                                         (0.75, 0.5, -0.5), (1.5, -0.5, -1.0)])
+@pytest.mark.parametrize("hr", [0.01, 0.3, 0.9])
+def test_slip_exponent_one_matches_the_n1_closed_form(n, slope, s, hr):
+    """Slopes chosen so that n(s) = 1 exactly (binary fractions): the n = 1 closed form
+    with k = (k_c/b + k_phi) r^1 must hold, so n(s) enters both r^n and the stress law,
+    on the branch of the slip's sign."""
+    p = _point(n=n, cohesion=0.0, phi=0.0, hr=hr, s=s, r=0.3, b=0.15,
+               **({"n_slip_driving": slope} if s >= 0 else {"n_slip_braking": slope}))
+    r, b, tf, tm, k = _setup(dict(p, n=1.0))
+    i_cos, i_sin, _ = _n1_stress_integrals(tf, tm)
+    _assert_close(_call(p), -r * b * k * i_sin, r * b * k * i_cos, 0, 0, f"hr={hr} s={s}")
+    # the slope of the other branch has no effect
+    other = {"n_slip_braking": 7.0} if s >= 0 else {"n_slip_driving": 7.0}
+    assert _call(dict(p, **other)) == _call(p)
+
+
+@pytest.mark.parametrize("n_s", [0.2, 0.45, 2.0, 3.0])
+@pytest.mark.parametrize("hr", [0.005, 0.5, 0.95])
+def test_slip_exponent_front_only_closed_form(n_s, hr):
+    """theta_m = 0 (c1 = c2 = 0): int sigma sin = k (1 - cos tf)^(n+1) / (n+1) with
+    n = n(s) = 0.2 .. 3, the end-point singularity (tf - t)^n(s) on either side of 1."""
+    s = -0.5
+    p = _point(n=0.8, n_slip_braking=(n_s - 0.8) / 0.5, cohesion=0.0, phi=0.0, hr=hr, c1=0.0,
+               c2=0.0, s=s)
+    r, b, tf, tm, k = _setup(dict(p, n=0.8 + p["n_slip_braking"] * 0.5))
+    nn = _mp(0.8 + p["n_slip_braking"] * 0.5)
+    expected_dp = -r * b * k * (1 - mpmath.cos(tf)) ** (nn + 1) / (nn + 1)
+    assert abs(_call(p).drawbar_pull - float(expected_dp)) <= REF_RTOL * abs(float(expected_dp))
+
+
+def test_slip_exponent_zero_slopes_change_nothing():
+    """Both slopes zero: the reference computes what it computed before issue 13 (the
+    very same floating-point operations, bit for bit)."""
+    for p in CROSS_CHECK_POINTS.values():
+        assert _call(dict(p, n_slip_driving=0.0, n_slip_braking=0.0)) == reference_forces(
+            p["r"], p["b"], p["n"], p["k_c"], p["k_phi"], p["cohesion"], p["phi"], p["K"],
+            p["c1"], p["c2"], p["hr"] * p["r"], p["s"])
+
+
+def test_slip_exponent_continuous_at_zero_slip():
+    """n(s) -> n from both sides, so the model stays continuous at s = 0."""
+    p = _point(n=0.9, n_slip_driving=1.5, n_slip_braking=-0.6, hr=0.3)
+    f0 = _call(dict(p, s=0.0))
+    for eps in (1e-12, -1e-12):
+        assert max(_rel_errors(_call(dict(p, s=eps)), f0)[:3]) < 1e-10

@@ -11,15 +11,17 @@ from tracopt.numeric.engine import evaluate
 
 DRY = tracopt.soils.get("dry-sand")
 LUNAR = tracopt.soils.get("lunar")
+#: with a slip-dependent sinkage exponent (issue 13): derivatives in n_slip_* too
+SLOPED = DRY.replace(n=0.8, n_slip_driving=0.6, n_slip_braking=1.2)
 STATES = [(0.1, 0.1, 0.02, 0.5), (0.1, 0.1, 0.05, -0.4), (0.5, 0.2, 0.2, 0.9),
           (0.3, 0.1, 0.01, 0.0), (0.05, 0.05, 0.04, -0.95), (1.0, 0.3, 0.3, 0.05)]
 
 
-@pytest.mark.parametrize("soil", [DRY, LUNAR], ids=["dry", "lunar"])
+@pytest.mark.parametrize("soil", [DRY, LUNAR, SLOPED], ids=["dry", "lunar", "n(s)"])
 @pytest.mark.parametrize("r,b,h,s", STATES)
 def test_ad_derivatives_against_central_differences(soil, r, b, h, s):
     f = force_function("general")
-    x = ca.SX.sym("x", 4 + 8)
+    x = ca.SX.sym("x", 4 + len(tracopt.Soil.parameter_names))
     out = ca.vertcat(*f(x[0], x[1], x[2], x[3], x[4:])[:3])
     jac = ca.Function("jacobian_fn", [x], [ca.jacobian(out, x)])
     val = ca.Function("value_fn", [x], [out])
@@ -151,18 +153,19 @@ def test_reverse_and_forward_derivatives_finite_in_every_mode(mode):
     # IPOPT takes objective gradients in reverse mode: an if_else (or fmin/fmax) passes a
     # zero weight to the unused branch, and 0 * inf = NaN, so the unused branch must have
     # finite derivatives too. Every output, with respect to every input (h, s, r, b and
-    # the 8 soil parameters), at driving and braking states of both kinds.
+    # the soil parameters), at driving and braking states of both kinds.
     f = force_function(mode)
-    x = ca.SX.sym("x", 12)
+    nx = 4 + len(tracopt.Soil.parameter_names)
+    x = ca.SX.sym("x", nx)
     out = ca.vertcat(*f(x[0], x[1], x[2], x[3], x[4:])[:3])
-    fwd = ca.Function("fwd", [x], [ca.jtimes(out, x, ca.DM.ones(12))])
+    fwd = ca.Function("fwd", [x], [ca.jtimes(out, x, ca.DM.ones(nx))])
     rev = ca.Function("rev", [x], [ca.jtimes(out, x, ca.DM.ones(3), True)])
     grad = ca.Function("grad", [x], [ca.gradient(out[0], x)])
     states = [(0.02, 0.3), (0.05, 0.9), (0.02, 0.0), (0.02, -0.3), (0.09, -0.5),
               (0.06, -0.99), (0.001, -0.05)]
     layout = layout_function()
     tested = 0
-    for soil in (DRY, LUNAR):
+    for soil in (DRY, LUNAR, SLOPED):
         for h, s in states + [(0.095, -0.9), (0.09, -0.2), (0.055, -0.2), (0.075, -0.3)]:
             x0 = [h, s, 0.1, 0.1, *soil.parameter_vector()]
             if mode == "driving" and s < 0 or mode == "braking" and s >= 0:
