@@ -101,7 +101,7 @@ def test_parameter_vector_layout():
 
 
 # A soil vector two entries longer (a later issue adds two parameters): the model reads
-# its first eight entries, tracopt.mpc must only pass the vector on. Run in a fresh
+# its first entries, tracopt.mpc must only pass the vector on. Run in a fresh
 # process, the names patched before tracopt.mpc is imported; no compilation (the
 # uncompiled CasADi functions, same values).
 _GROWN_SOIL = textwrap.dedent("""
@@ -118,7 +118,7 @@ _GROWN_SOIL = textwrap.dedent("""
         soil_module.Soil.parameter_names = names
         soil_module.Soil.as_dict = lambda self: {k: getattr(self, k, 0.0)
                                                  for k in self.parameter_names}
-        assert len(soil.parameter_vector()) == 10
+        assert len(soil.parameter_vector()) == len(names)
     from tracopt.mpc import NMPC, RTI, OCPSettings
     from tracopt.mpc.dynamics import plant_step_function
     st = OCPSettings(horizon=2)

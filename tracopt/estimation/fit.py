@@ -18,16 +18,23 @@ slip of a row is data, so the branch is known; this also keeps the ``if_else`` o
 A fit is one :class:`SoilFit`, which owns the life cycle of its NLP, step by step:
 
 1. the inputs checked and gathered (:func:`~tracopt.estimation.setup.fit_setup`);
-2. the weights 1 / sigma_q (:mod:`~tracopt.estimation.weights`): given, or first the
-   RMS of the data;
+2. the weights 1 / sigma_i (:mod:`~tracopt.estimation.weights`): per row, given, from
+   the scatter of repeated runs, or first the RMS of the data;
 3. the multi-start solve (:mod:`~tracopt.estimation.nlp`, through
    :func:`tracopt.optim.multistart`): the given soil first, then random points in a
    box around it; the best converged solve is kept, every IPOPT status is checked;
-4. feasible weighted least squares when the noise is estimated: sigma_q^2 =
-   RSS_q / (m_q - k m_q / m) and refit, until the sigma_q change by less than 1 %;
+4. feasible weighted least squares when the noise is estimated from the residuals:
+   sigma_q^2 = RSS_q / (m_q - k m_q / m) and refit, until the sigma_q change by less
+   than 1 %;
 5. the Gauss–Newton covariance at the estimate [2] (:mod:`~tracopt.estimation.covariance`);
-6. the result: intervals (:mod:`~tracopt.estimation.intervals`) and warnings
+6. the intervals: profile likelihood (:mod:`~tracopt.estimation.profile`, the default
+   for up to three parameters) or linearised (:mod:`~tracopt.estimation.intervals`);
+7. the result: the lack-of-fit test against repeated runs
+   (:mod:`~tracopt.estimation.replicates`) and the warnings
    (:mod:`~tracopt.estimation.diagnostics`) in a :class:`FitResult`.
+
+A step that cannot give a trustworthy number raises :class:`FitError` naming what
+failed; bad arguments raise :class:`~tracopt.common.errors.InputError`.
 
 Parameters enter the NLP scaled: k_c, k_phi and K by their logarithm, the others
 divided by a typical magnitude (:mod:`~tracopt.estimation.parameters`).
@@ -50,15 +57,9 @@ from .. import optim
 from ..common.errors import InputError, SolverError
 from ..model.soil import Soil
 from ..model.wheel import Wheel
+from ..numeric.loadbalance import LoadNotCarriedError
 from .covariance import ILL_CONDITIONED, gauss_newton_covariance
-from .diagnostics import (
-    bound_warnings,
-    correlation_warnings,
-    information_warnings,
-    load_balance_warnings,
-    wide_interval_warnings,
-)
-from .intervals import wald_intervals
+from .inference import infer
 from .nlp import LeastSquaresNLP, Run
 from .parameters import (
     ALLOWED_RESIDUALS,
@@ -78,20 +79,25 @@ from .weights import (
     MAX_REWEIGHTS,
     NOISE_FLOOR,
     REWEIGHT_TOLERANCE,
-    data_rms,
-    given_noise,
+    noise_levels,
     reestimated_noise,
 )
 
-__all__ = ["ALLOWED_RESIDUALS", "DEFAULT_RESIDUALS", "FITTABLE", "QUANTITIES",
-           "SINKAGE_MODELS", "SPECS", "UNITS", "FitError", "FitResult", "SoilFit", "fit_soil"]
+__all__ = ["ALLOWED_RESIDUALS", "DEFAULT_RESIDUALS", "FITTABLE", "INTERVAL_METHODS",
+           "QUANTITIES", "SINKAGE_MODELS", "SPECS", "UNITS", "FitError", "FitResult",
+           "SoilFit", "fit_soil"]
 
 #: Relative difference of objectives within which a start agrees with the best.
 AGREEMENT = 1e-6
+#: Interval methods; "auto" is profile likelihood for up to PROFILE_MAX parameters.
+INTERVAL_METHODS = ("auto", "profile", "wald")
+PROFILE_MAX = 3
 
 
 class FitError(SolverError):
-    """No start of the fit converged; ``.statuses`` holds IPOPT's return statuses."""
+    """A fit that gave no trustworthy result: no start converged, or a later step (the
+    reweighting, the covariance, the model at the estimate) failed; the message says
+    what, and ``.statuses`` holds IPOPT's return statuses (if any)."""
 
     def __init__(self, message: str, statuses: tuple):
         super().__init__(message, "fit-failed")
@@ -101,16 +107,18 @@ class FitError(SolverError):
 def fit_soil(data: RigData, wheel: Wheel, soil: Soil, parameters, *,
              sinkage: str = "measured", base_sinkage: float | None = None,
              slip_coefficient: float | None = None, bounds: dict | None = None,
-             noise: dict | None = None, residuals=None, starts: int = 8, seed: int = 0,
-             confidence: float = 0.95) -> FitResult:
+             noise=None, residuals=None, starts: int = 8, seed: int = 0,
+             confidence: float = 0.95, intervals: str = "auto",
+             slip_tolerance: float = 0.005) -> FitResult:
     """Fit soil (and slip–sinkage) parameters to single-wheel test data.
 
     Parameters
     ----------
     data : RigData
-        Rows over any slips in [-1, 1] (raw or averaged).
+        Rows over any slips in [-1, 1] (raw or averaged); per-row ``radius``/``width``
+        columns fit one soil to several wheels, ``*_std`` columns weight row by row.
     wheel : Wheel
-        The test wheel (radius r, width b [m]).
+        The test wheel (radius r, width b [m]), for the rows without their own.
     soil : Soil
         Starting point of the fitted parameters and values of the fixed ones.
     parameters : sequence of str or comma-separated str
@@ -122,9 +130,11 @@ def fit_soil(data: RigData, wheel: Wheel, soil: Soil, parameters, *,
         fit of the measured sinkage against slip.
     bounds : dict name -> (lo, hi), optional
         Public units; defaults in :data:`SPECS` (h0 <= 0.95 r, c3 <= r).
-    noise : dict quantity -> float, optional
-        Standard deviation sigma_q of each measured quantity (N, N m, m, N); default:
-        estimated from the residuals.
+    noise : dict quantity -> float, "replicates" or None
+        Standard deviation sigma_q of each measured quantity (N, N m, m, N);
+        "replicates": the pooled scatter of the repeated runs; default: the per-row
+        ``*_std`` columns where given, else estimated from the residuals
+        (:mod:`~tracopt.estimation.weights`).
     residuals : sequence of str, optional
         Quantities compared with the data, from :data:`ALLOWED_RESIDUALS` of the
         sinkage model (default :data:`DEFAULT_RESIDUALS`, those measured).
@@ -134,6 +144,12 @@ def fit_soil(data: RigData, wheel: Wheel, soil: Soil, parameters, *,
         the others, clipped to the bounds; fixed ``seed``).
     confidence : float
         Coverage of the intervals.
+    intervals : {"auto", "profile", "wald"}
+        Profile likelihood, or linearised (fast); "auto": profile for up to three
+        parameters.
+    slip_tolerance : float
+        Rows whose slips are this close (and that share wheel and load) are repeated
+        runs, for the lack-of-fit test and ``noise="replicates"``.
 
     Returns
     -------
@@ -141,10 +157,10 @@ def fit_soil(data: RigData, wheel: Wheel, soil: Soil, parameters, *,
 
     Raises
     ------
-    ValueError
+    InputError
         Bad arguments, or data that cannot determine the parameters (m <= k).
     FitError
-        No start converged (IPOPT statuses attached).
+        No start converged (IPOPT statuses attached), or a later step failed.
 
     Examples
     --------
@@ -157,22 +173,39 @@ def fit_soil(data: RigData, wheel: Wheel, soil: Soil, parameters, *,
     ...                 sinkage=[0.02] * 4)
     >>> start = tracopt.soils.get("dry-sand").replace(friction_angle=33.0)
     >>> fit = fit_soil(data, tracopt.Wheel(0.1, 0.1), start, "friction_angle", starts=1)
-    >>> fit.converged, round(fit.estimate["friction_angle"], 2), fit.dof
-    (True, 28.0, 3)
+    >>> fit.converged, round(fit.estimate["friction_angle"], 2), fit.dof, fit.interval_method
+    (True, 28.0, 3, 'profile')
     """
-    parameters = _check_arguments(data, wheel, soil, parameters, sinkage, starts, confidence)
+    parameters = _check_arguments(data, wheel, soil, parameters, sinkage, starts, confidence,
+                                  intervals)
     setup = fit_setup(data, wheel, soil, parameters, sinkage=sinkage,
                       base_sinkage=base_sinkage, slip_coefficient=slip_coefficient,
-                      bounds=bounds, residuals=residuals)
+                      bounds=bounds, residuals=residuals, slip_tolerance=slip_tolerance)
     fit = SoilFit(setup, confidence)
     fit.weigh(noise)
-    fit.solve_from_starts(starts, seed)
-    fit.reweight()
-    fit.linearise()
-    return fit.result()
+    step = "the multi-start solve"
+    try:
+        fit.solve_from_starts(starts, seed)
+        step = "the reweighting (feasible weighted least squares)"
+        fit.reweight()
+        step = "the covariance at the estimate"
+        fit.linearise()
+        step = "the intervals"
+        fit.infer("profile" if intervals == "auto" and len(parameters) <= PROFILE_MAX
+                  else "wald" if intervals == "auto" else intervals)
+        step = "the result at the estimate"
+        return fit.result()
+    except FitError:
+        raise
+    except LoadNotCarriedError as exc:  # the model at the estimate, not the caller's input
+        raise FitError(f"{step} failed: the fitted soil does not carry the load: {exc}",
+                       ()) from None
+    except (ValueError, ArithmeticError) as exc:
+        raise FitError(f"{step} failed: {exc}", ()) from None
 
 
-def _check_arguments(data, wheel, soil, parameters, sinkage, starts, confidence) -> tuple:
+def _check_arguments(data, wheel, soil, parameters, sinkage, starts, confidence,
+                     intervals="auto") -> tuple:
     """The caller's types and options checked; the fitted parameters' names."""
     if not isinstance(data, RigData):
         raise InputError(f"data must be a RigData (see read_rig_data), got {type(data).__name__}")
@@ -183,14 +216,18 @@ def _check_arguments(data, wheel, soil, parameters, sinkage, starts, confidence)
     parameters = check_parameters(parameters, sinkage)
     if isinstance(starts, bool) or not isinstance(starts, int) or starts < 1:
         raise InputError(f"starts must be an integer >= 1, got {starts!r}")
-    if not 0.0 < confidence < 1.0:
+    if isinstance(confidence, bool) or not isinstance(confidence, (int, float)) \
+            or not 0.0 < confidence < 1.0:
         raise InputError(f"confidence must be in (0, 1), got {confidence!r}")
+    if intervals not in INTERVAL_METHODS:
+        raise InputError(f"intervals must be one of {INTERVAL_METHODS}, got {intervals!r}")
     return parameters
 
 
 class SoilFit:
     """The life cycle of one fit's NLP: weights, multi-start, reweighting, covariance,
-    result (module docstring). Call the steps in that order, as :func:`fit_soil` does.
+    intervals, result (module docstring). Call the steps in that order, as
+    :func:`fit_soil` does.
 
     Parameters
     ----------
@@ -202,9 +239,8 @@ class SoilFit:
     ----------
     nlp : LeastSquaresNLP
         Built at the first solve, rebuilt as the rows' layouts change.
-    sigma : dict quantity -> float
+    noise : Noise
         The noise levels of the weights (after :meth:`weigh`).
-    noise_estimated : bool
     best : Run
         The estimate (after :meth:`solve_from_starts`, updated by :meth:`reweight`).
     starts, successes, agreeing : int
@@ -215,6 +251,8 @@ class SoilFit:
         The model at the estimate (after :meth:`linearise`).
     cov : Covariance
         The Gauss–Newton covariance of z at the estimate (after :meth:`linearise`).
+    inference : Inference
+        Intervals, lack of fit and warnings (after :meth:`infer`).
 
     Examples
     --------
@@ -231,6 +269,7 @@ class SoilFit:
     >>> fit.solve_from_starts(2, seed=0)
     >>> fit.reweight()                      # nothing to do: the noise is given
     >>> fit.linearise()
+    >>> fit.infer("wald")
     >>> res = fit.result()
     >>> res.successes, res.agreeing, round(res.estimate["friction_angle"], 2), res.noise
     (2, 2, 28.0, {'drawbar_pull': 0.01})
@@ -239,21 +278,28 @@ class SoilFit:
     def __init__(self, setup: FitSetup, confidence: float = 0.95):
         self.setup, self.confidence = setup, confidence
         self.nlp = LeastSquaresNLP(setup)
-        self.sigma, self.noise_estimated, self.floor = {}, True, {}
+        self.noise, self.floor = None, {}
         self.best, self.starts, self.successes, self.agreeing = None, 0, 0, 0
         self.notes = []
-        self.at_estimate = self.cov = None
+        self.at_estimate = self.cov = self.inference = None
 
-    def weights(self) -> list:
-        """The NLP's weights 1 / sigma_q, in ``setup.quantities`` order."""
-        return [1.0 / self.sigma[q] for q in self.setup.quantities]
+    @property
+    def sigma(self) -> dict:
+        """sigma_q of each residual quantity (see :class:`~.weights.Noise`)."""
+        return dict(self.noise.sigma)
 
-    def weigh(self, noise: dict | None) -> None:
-        """Step 2: sigma_q as given (checked), or the RMS of the data to be re-estimated."""
-        quantities = self.setup.quantities
-        self.noise_estimated = noise is None
-        self.sigma = data_rms(self.setup) if noise is None else given_noise(noise, quantities)
-        self.floor = {q: NOISE_FLOOR * self.sigma[q] for q in quantities}
+    @property
+    def noise_estimated(self) -> bool:
+        return self.noise.estimated
+
+    def weights(self) -> np.ndarray:
+        """The NLP's weights 1 / sigma_i of every measured value."""
+        return self.noise.weights(self.setup)
+
+    def weigh(self, noise) -> None:
+        """Step 2: the noise levels (:func:`~tracopt.estimation.weights.noise_levels`)."""
+        self.noise = noise_levels(self.setup, noise)
+        self.floor = {q: NOISE_FLOOR * self.noise.sigma[q] for q in self.noise.refitted()}
 
     def solve_from_starts(self, count: int, seed: int) -> None:
         """Step 3: solve from ``count`` starts and keep the best converged run.
@@ -289,7 +335,7 @@ class SoilFit:
             return None
         best = min(finite, key=lambda r: r.f)
         try:
-            at = weighted_residuals(self.setup, best.z, self.sigma)
+            at = weighted_residuals(self.setup, best.z, self.noise, self._y(best))
             cov = gauss_newton_covariance(at.jacobian, at.residuals, self.confidence)
         except (ValueError, ArithmeticError):
             return None
@@ -297,68 +343,94 @@ class SoilFit:
             return best
         return None
 
+    def _y(self, run: Run):
+        """The load-balance h/r of a run (None for the other sinkage models)."""
+        return run.y if self.setup.model == "load" and run.y.size else None
+
     def reweight(self) -> None:
         """Step 4: feasible weighted least squares (:mod:`~tracopt.estimation.weights`).
 
-        Only when the noise is estimated, more than one quantity is fitted and the
-        solve converged: re-estimate the sigma_q from the residuals and refit from the
-        estimate, until they change by less than 1 % (at most 10 refits).
+        Only for the quantities whose noise is estimated from the residuals, and only
+        when the solve converged. With one quantity in all the weight does not move
+        the estimate: its sigma_q is RSS / (m - k) at the estimate. Otherwise the
+        sigma_q are re-estimated from the residuals and the fit repeated from the
+        estimate until they change by less than 1 % (at most 10 refits).
         """
         quantities = self.setup.quantities
-        if not (self.noise_estimated and len(quantities) > 1 and self.best.converged):
+        refit = self.noise.refitted()
+        if not (refit and self.best.converged):
             return
         ones = {q: 1.0 for q in quantities}
-        for _ in range(MAX_REWEIGHTS):
-            plain = weighted_residuals(self.setup, self.best.z, ones).residuals
-            new = reestimated_noise(self.setup, plain, self.sigma, self.floor)
-            change = max(abs(new[q] / self.sigma[q] - 1) for q in quantities)
-            self.sigma = new
-            again = self.nlp.solve(self.best.z, self.weights(), self.best.y)
-            if not again.converged:
-                raise FitError(f"the reweighted fit did not converge (IPOPT: "
-                               f"{again.status})", (again.status,))
-            self.best = again
-            if change < REWEIGHT_TOLERANCE:
-                break
-        self.notes += [f"the noise estimate of {q} reached its floor ({self.sigma[q]:.3g} "
-                       f"{UNITS[q]}): the model fits it exactly; give noise= or leave it "
-                       f"out of residuals=" for q in quantities
-                       if self.sigma[q] <= self.floor[q] * (1 + 1e-12)]
+        if len(quantities) == 1:
+            plain = weighted_residuals(self.setup, self.best.z, ones, self._y(self.best))
+            new = reestimated_noise(self.setup, plain.residuals, self.noise.sigma, self.floor)
+            self.noise = self.noise.with_sigma(new)
+        else:
+            for _ in range(MAX_REWEIGHTS):
+                plain = weighted_residuals(self.setup, self.best.z, ones,
+                                           self._y(self.best)).residuals
+                new = reestimated_noise(self.setup, plain, self.noise.sigma, self.floor,
+                                        only=refit)
+                change = max(abs(new[q] / self.noise.sigma[q] - 1) for q in refit)
+                self.noise = self.noise.with_sigma(new)
+                again = self.nlp.solve(self.best.z, self.weights(), self.best.y)
+                if not again.converged:
+                    raise FitError(f"the reweighted fit did not converge (IPOPT: "
+                                   f"{again.status})", (again.status,))
+                self.best = again
+                if change < REWEIGHT_TOLERANCE:
+                    break
+        self.notes += [f"the noise estimate of {q} reached its floor "
+                       f"({self.noise.sigma[q]:.3g} {UNITS[q]}): the model fits it exactly; "
+                       f"give noise= or leave it out of residuals=" for q in refit
+                       if self.noise.sigma[q] <= self.floor[q] * (1 + 1e-12)]
 
     def linearise(self) -> None:
         """Step 5: the weighted residuals, their Jacobian and the Gauss–Newton
         covariance of z at the estimate (:attr:`at_estimate`, :attr:`cov`)."""
-        self.at_estimate = weighted_residuals(self.setup, self.best.z, self.sigma)
+        self.at_estimate = weighted_residuals(self.setup, self.best.z, self.noise,
+                                              self._y(self.best))
+        if not np.isfinite(self.at_estimate.residuals).all():
+            raise FitError("the model is not finite at the estimate (NaN residuals)",
+                           (self.best.status,))
         self.cov = gauss_newton_covariance(self.at_estimate.jacobian,
                                            self.at_estimate.residuals, self.confidence)
 
+    def infer(self, method: str = "wald") -> None:
+        """Step 6: intervals ("profile" or "wald"), lack of fit and warnings
+        (:func:`~tracopt.estimation.inference.infer`)."""
+        self.inference = infer(self, method)
+
     def result(self) -> FitResult:
-        """Step 6: intervals, warnings and the rows at the estimate, as a FitResult."""
-        st, best, at, cov, confidence = (self.setup, self.best, self.at_estimate, self.cov,
-                                         self.confidence)
-        z = best.z
-        vals = st.values(z)
-        wald = wald_intervals(st.parameters, z, vals, cov)
-        warnings = (information_warnings(st.parameters, cov) + self.notes
-                    + wide_interval_warnings(st, z, vals, wald.interval, cov, confidence)
-                    + correlation_warnings(st.parameters, cov) + bound_warnings(st, z, vals)
-                    + load_balance_warnings(st, best.y, at.sinkage))
+        """Step 7: the result, with the rows at the estimate."""
+        st, best, at, cov, inf = (self.setup, self.best, self.at_estimate, self.cov,
+                                  self.inference)
+        if inf is None:
+            self.infer("wald")
+            inf = self.inference
+        vals = st.values(best.z)
         rows = rows_in_data_order(st, at.predictions, at.sinkage)
         slip_model = st.model == "slip-sinkage"
         return FitResult(
-            parameters=st.parameters, estimate=wald.estimate,
-            standard_error=wald.standard_error, interval=wald.interval,
-            covariance=wald.covariance, correlation=cov.correlation,
+            parameters=st.parameters, estimate=inf.wald.estimate,
+            standard_error=inf.wald.standard_error, interval=inf.interval,
+            covariance=inf.wald.covariance, correlation=cov.correlation,
             condition_number=cov.condition_number,
-            identifiable=(not cov.unidentifiable and cov.condition_number <= ILL_CONDITIONED
-                          and best.converged),
-            warnings=tuple(warnings), soil=st.soil_with(vals),
+            identifiable=inf.identifiable and best.converged,
+            warnings=tuple(inf.information_warnings + self.notes + inf.warnings),
+            soil=st.soil_with(vals),
             base_sinkage=vals["base_sinkage"] if slip_model else None,
             slip_coefficient=vals["slip_coefficient"] if slip_model else None,
             sinkage_model=st.model, slip=rows.slip, sinkage=rows.sinkage,
             measured=rows.measured, predicted=rows.predicted, residuals=rows.residuals,
-            noise=dict(self.sigma), noise_estimated=self.noise_estimated,
-            residual_variance=cov.residual_variance, dof=cov.dof, confidence=confidence,
-            t=cov.t, status=best.status, converged=best.converged, starts=self.starts,
-            successes=self.successes, agreeing=int(self.agreeing), rows_used=rows.rows_used,
-            excluded=st.excluded, wheel=st.wheel, bounds=st.bounds)
+            noise=dict(self.noise.sigma), noise_estimated=self.noise.estimated,
+            residual_variance=cov.residual_variance, dof=cov.dof,
+            confidence=self.confidence, t=cov.t, status=best.status,
+            converged=best.converged, starts=self.starts, successes=self.successes,
+            agreeing=int(self.agreeing), rows_used=rows.rows_used, excluded=st.excluded,
+            wheel=st.wheel, bounds=st.bounds, interval_method=inf.method,
+            wald_interval=inf.wald.interval, interval_notes=inf.notes,
+            lack_of_fit=inf.lack_of_fit, noise_source=dict(self.noise.source),
+            radius=st.radius[np.argsort(st.rows)], width=st.width[np.argsort(st.rows)],
+            groups=st.groups[np.argsort(st.rows)])
+

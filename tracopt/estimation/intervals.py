@@ -8,7 +8,13 @@ Student quantile of the intervals [1, Sec. 5.1]:
   log-scaled parameters, typical se_z for the linear ones;
 * intervals computed in z, where the linearisation is better, and mapped back:
   exp(z -+ t se_z) for log-scaled parameters, (z -+ t se_z) typical for the others;
-* the covariance in public units D Cov(z) D, D = diag(d value / d z).
+* the covariance in public units D Cov(z) D, D = diag(d value / d z);
+* no interval for an estimate at a bound of its search box (the linearisation does
+  not hold there; the profile likelihood of :mod:`~tracopt.estimation.profile` does);
+* an interval never crosses a physical limit (:data:`~.parameters.PHYSICAL`: phi in
+  (0, 90) deg, c >= 0, n(s) > 0, ...): it is cut there, and :attr:`WaldIntervals.notes`
+  says so; exp() of a log-scale interval beyond the floating-point range is inf, not
+  an error.
 
 References
 ----------
@@ -35,18 +41,27 @@ class WaldIntervals:
     estimate, standard_error : dict name -> float
         NaN standard error where the parameter is not identifiable.
     interval : dict name -> (lo, hi)
-        (NaN, NaN) where the parameter is not identifiable.
+        (NaN, NaN) where the parameter is not identifiable or at a bound.
     covariance : ndarray (k, k)
         D Cov(z) D (module docstring).
+    notes : dict name -> str
+        Why an interval is missing or cut ("at-bound", "cut at the physical limit ...").
     """
 
     estimate: dict
     standard_error: dict
     interval: dict
     covariance: np.ndarray
+    notes: dict = None
 
 
-def wald_intervals(parameters, z, values: dict, cov: Covariance) -> WaldIntervals:
+def _exp(x: float) -> float:
+    """exp(x), inf beyond the floating-point range (math.exp raises OverflowError)."""
+    return math.exp(x) if x < 709.0 else math.inf
+
+
+def wald_intervals(parameters, z, values: dict, cov: Covariance, at_bound=(),
+                   physical=None) -> WaldIntervals:
     """Estimates, delta-method standard errors and intervals at ``cov.t``.
 
     Parameters
@@ -57,6 +72,11 @@ def wald_intervals(parameters, z, values: dict, cov: Covariance) -> WaldInterval
     values : dict
         Public values at z (:meth:`~tracopt.estimation.setup.FitSetup.values`).
     cov : Covariance
+    at_bound : collection of str
+        Parameters at a bound of their search box: no interval.
+    physical : dict name -> (lo, hi), optional
+        Physical limits (:func:`~tracopt.estimation.parameters.physical_bounds`) at
+        which an interval is cut.
 
     Examples
     --------
@@ -73,7 +93,8 @@ def wald_intervals(parameters, z, values: dict, cov: Covariance) -> WaldInterval
     >>> bool(np.isclose(w.standard_error["friction_angle"], 10 * cov.standard_error[0]))
     True
     """
-    est, se, ci, dv = {}, {}, {}, []
+    est, se, ci, dv, notes = {}, {}, {}, [], {}
+    physical = physical or {}
     for j, p in enumerate(parameters):
         sp = SPECS[p]
         x, s = values[p], cov.standard_error[j]
@@ -82,9 +103,21 @@ def wald_intervals(parameters, z, values: dict, cov: Covariance) -> WaldInterval
         est[p], se[p] = x, float(d * s)
         if not np.isfinite(s):
             ci[p] = (math.nan, math.nan)
-        elif sp.log:
-            ci[p] = (math.exp(z[j] - cov.t * s), math.exp(z[j] + cov.t * s))
+            notes[p] = "not identifiable"
+            continue
+        if p in at_bound:
+            ci[p] = (math.nan, math.nan)
+            notes[p] = "at a bound: no linearised interval"
+            continue
+        if sp.log:
+            lo, hi = _exp(z[j] - cov.t * s), _exp(z[j] + cov.t * s)
         else:
-            ci[p] = ((z[j] - cov.t * s) * sp.typical, (z[j] + cov.t * s) * sp.typical)
+            lo, hi = (z[j] - cov.t * s) * sp.typical, (z[j] + cov.t * s) * sp.typical
+        plo, phi = physical.get(p, (-math.inf, math.inf))
+        cut = [f"{side} {limit:g} {sp.unit}" for side, limit, hit in
+               (("below at", plo, lo < plo), ("above at", phi, hi > phi)) if hit]
+        if cut:
+            notes[p] = f"cut at the physical limit ({', '.join(cut)})"
+        ci[p] = (max(lo, plo), min(hi, phi))
     D = np.diag(dv)
-    return WaldIntervals(est, se, ci, D @ cov.covariance @ D)
+    return WaldIntervals(est, se, ci, D @ cov.covariance @ D, notes)

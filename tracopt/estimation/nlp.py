@@ -1,15 +1,19 @@
 """The weighted least-squares NLP of a soil fit, built per layout and solved by IPOPT.
 
-For the weights w_q = 1 / sigma_q the NLP is
+For the weights w_i = 1 / sigma_i of the measured values (:mod:`~.weights`) the NLP is
 
-    min_{z, y}  1/2 sum_q sum_{i in I_q} (w_q (y_q(z, h_i, s_i) - y_q,i))^2
-    s.t.        Fz(h_i, s_i) = W_i              (load model: h_i = r y_i),
+    min_{z, y}  1/2 sum_q sum_{i in I_q} (w_i (y_q(z, h_i, s_i) - y_q,i))^2
+    s.t.        Fz(h_i, s_i) = W_i              (load model: h_i = r_i y_i),
                 c1 - c2 >= C_MARGIN, c1 + c2 <= 1 - C_MARGIN   (both fitted),
-                1e-3 <= h_i / r <= 0.95          (slip–sinkage model, h0 or c3 fitted),
+                n + n_slip_driving >= N_MIN, n + n_slip_braking >= N_MIN
+                                                 (n or a slope fitted: n(s) > 0),
+                1e-3 <= h_i / r_i <= 0.95        (slip–sinkage model, h0 or c3 fitted),
                 z_lower <= z <= z_upper,
 
 over the fitting coordinates z (:mod:`~tracopt.estimation.parameters`) and, for the
-load balance, the sinkage ratios y. It is built in CasADi MX over the symbolic model of
+load balance, the sinkage ratios y; each row has its own wheel (r_i, b_i). Parameters
+can be held fixed (:attr:`LeastSquaresNLP.fixed`), as the profile likelihood of
+:mod:`~tracopt.estimation.profile` does. It is built in CasADi MX over the symbolic model of
 :func:`tracopt.model.contact.force_function` (Eqs. 1-9 of [1]), one mapped block per
 branch of the rows' layout (:mod:`~tracopt.estimation.layout`), with the weights as
 the NLP's parameters: a reweighting re-solves the same NLP. IPOPT [2] is called
@@ -38,6 +42,7 @@ import numpy as np
 from .. import optim
 from ..model.contact import force_function
 from ..model.soil import SOIL_PARAMETERS
+from ..model.wheel import Wheel
 from ..numeric.loadbalance import LoadNotCarriedError, sinkage_for_load
 from .layout import (
     LAYOUT_MARGIN,
@@ -47,7 +52,7 @@ from .layout import (
     sinkage_ratio_bounds,
     switch_ratio,
 )
-from .parameters import C_MARGIN, FITTABLE, SPECS, value_expr
+from .parameters import C_MARGIN, FITTABLE, N_MIN, SPECS, value_expr
 from .setup import FitSetup
 
 #: IPOPT settings. The derivatives of the model carry round-off of ~1e-10 (moving
@@ -109,6 +114,8 @@ class LeastSquaresNLP:
     modes : ndarray of str or None
         Layout of the rows the current solver is built for (None before the first
         build).
+    fixed : dict int -> float
+        Fitting coordinates held at a value (index into z -> value); empty for a fit.
 
     Examples
     --------
@@ -121,7 +128,7 @@ class LeastSquaresNLP:
     >>> start = tracopt.soils.get("dry-sand").replace(friction_angle=33.0)
     >>> setup = fit_setup(data, tracopt.Wheel(0.1, 0.1), start, "friction_angle")
     >>> nlp = LeastSquaresNLP(setup)
-    >>> run = nlp.solve(setup.z_start, [100.0])
+    >>> run = nlp.solve(setup.z_start, [100.0] * 4)
     >>> run.converged, round(10 * float(run.z[0]), 2), nlp.modes.tolist()
     (True, 28.0, ['driving', 'driving', 'driving', 'driving'])
     """
@@ -130,16 +137,14 @@ class LeastSquaresNLP:
         self.setup = setup
         self.switch = switch_ratio(setup.slip)
         self.modes = None
+        self.fixed = {}
         self._solver = None
 
     def initial_sinkage(self, values: dict) -> np.ndarray:
-        """h/r of the rows where the soil at ``values`` carries their loads (0.5 where
-        it cannot): the start of y in the load model."""
-        s = self.setup
-        try:
-            return sinkage_for_load(s.wheel, s.soil_with(values), s.load, s.slip) / s.wheel.radius
-        except LoadNotCarriedError:
-            return np.full(s.slip.size, 0.5)
+        """h/r of the rows where the soil at ``values`` carries their loads (0.5 for a
+        wheel where the numeric load balance finds no sinkage that carries them): the
+        start of y in the load model."""
+        return initial_sinkage_ratio(self.setup, values)
 
     def build(self, modes, y0=None) -> None:
         """Build the IPOPT solver for the layout ``modes`` (y0: h/r that places the
@@ -147,7 +152,7 @@ class LeastSquaresNLP:
         st = self.setup
         self.modes = np.asarray(modes)
         z = ca.MX.sym("z", len(st.parameters))
-        w = ca.MX.sym("w", len(st.measured))  # 1 / sigma_q
+        w = ca.MX.sym("w", st.count)  # 1 / sigma_i of each measured value
         y = ca.MX.sym("y", st.slip.size) if st.model == "load" else None  # h / r
         val, h = self._values_and_sinkage(z, y)
         Y = self._model(val, h)
@@ -170,7 +175,7 @@ class LeastSquaresNLP:
         if st.model == "measured":
             h = ca.DM(st.sinkage)
         elif st.model == "load":
-            h = st.wheel.radius * y
+            h = ca.DM(st.radius) * y
         else:
             h = val["base_sinkage"] + val["slip_coefficient"] * ca.DM(st.slip)
         return val, h
@@ -178,12 +183,12 @@ class LeastSquaresNLP:
     def _model(self, val, h):
         """[DP; Fz; T] of the rows (3 x M), each block of rows in its branch."""
         st = self.setup
-        r, b = st.wheel.radius, st.wheel.width
         soil = ca.vertcat(*[val[p] * SPECS[p].to_si for p in SOIL_PARAMETERS])
         outs, perm = [], []
         for mode, idx in blocks(self.modes):
             o = _mapped(mode, idx.size)(ca.reshape(h[idx.tolist()], 1, idx.size),
-                                        ca.DM(st.slip[idx]).T, r, b,
+                                        ca.DM(st.slip[idx]).T, ca.DM(st.radius[idx]).T,
+                                        ca.DM(st.width[idx]).T,
                                         ca.repmat(soil, 1, idx.size))
             outs.append(ca.vertcat(o[0], o[1], o[2]))
             perm.extend(idx.tolist())
@@ -194,9 +199,9 @@ class LeastSquaresNLP:
         st = self.setup
         pred = {"drawbar_pull": Y[0, :].T, "load": Y[1, :].T, "torque": Y[2, :].T,
                 "sinkage": h}
-        res = [w[j] * (pred[q][st.index[q].tolist()] - ca.DM(st.measured[q][st.index[q]]))
-               for j, q in enumerate(st.measured)]
-        return 0.5 * ca.sumsqr(ca.vertcat(*res))
+        res = ca.vertcat(*[pred[q][st.index[q].tolist()] - ca.DM(st.measured[q][st.index[q]])
+                           for q in st.measured])
+        return 0.5 * ca.sumsqr(w * res)
 
     def _constraints(self, val, h, Y):
         """(g, lbg, ubg): the load balance Fz = W (relative), the Soil's conditions on
@@ -212,9 +217,14 @@ class LeastSquaresNLP:
             g.append(ca.vertcat(val["c1"] - val["c2"], val["c1"] + val["c2"]))
             lbg += [C_MARGIN, -ca.inf]
             ubg += [ca.inf, 1 - C_MARGIN]
+        if {"n", "n_slip_driving", "n_slip_braking"} & set(st.parameters):
+            g.append(ca.vertcat(val["n"] + val["n_slip_driving"],
+                                val["n"] + val["n_slip_braking"]))
+            lbg += [N_MIN, N_MIN]
+            ubg += [ca.inf, ca.inf]
         sinkage_fitted = {"base_sinkage", "slip_coefficient"} & set(st.parameters)
         if st.model == "slip-sinkage" and sinkage_fitted:
-            g.append(h / st.wheel.radius)
+            g.append(h / ca.DM(st.radius))
             lbg += [1e-3] * M
             ubg += [0.95] * M
         return g, lbg, ubg
@@ -231,7 +241,8 @@ class LeastSquaresNLP:
         ----------
         z0 : ndarray (k,)
         weights : sequence of float
-            1 / sigma_q in the order of ``setup.quantities``.
+            1 / sigma_i of every measured value, stacked in ``setup.quantities`` order
+            (:meth:`~tracopt.estimation.weights.Noise.weights`).
         y0 : ndarray (M,), optional
             Start of h/r (load model; default :meth:`initial_sinkage` at z0).
         """
@@ -242,7 +253,7 @@ class LeastSquaresNLP:
             y0 = self.initial_sinkage(st.values(z0))
         flips = np.zeros(st.slip.size, dtype=int)
         for _ in range(MAX_LAYOUT_ROUNDS):
-            modes = row_layout(st.slip, st.model_sinkage(z0, y0), st.wheel.radius)
+            modes = row_layout(st.slip, st.model_sinkage(z0, y0), st.radius)
             if load:
                 if self.modes is not None:
                     keep = flips >= 2
@@ -276,7 +287,7 @@ class LeastSquaresNLP:
                 y0 = np.where(at_lo, lo * (1 - 3 * LAYOUT_MARGIN), y0)
                 y0 = np.where(at_hi, hi * (1 + 3 * LAYOUT_MARGIN), y0)
                 continue
-            if (row_layout(st.slip, st.model_sinkage(z0, y0), st.wheel.radius)
+            if (row_layout(st.slip, st.model_sinkage(z0, y0), st.radius)
                     == self.modes).all():
                 return out
         return replace(out, converged=False, status="Layout_Not_Settled")
@@ -298,8 +309,27 @@ class LeastSquaresNLP:
     def _solve_once(self, z0, weights, y0) -> Run:
         """One IPOPT call from (z0, y0) clipped to the bounds, status checked."""
         x0 = np.r_[z0, y0] if self.setup.model == "load" else z0
-        x0 = np.clip(x0, self._lbx, self._ubx)
-        sol = optim.solve(self._solver, RULE, x0=x0, p=weights, lbx=self._lbx, ubx=self._ubx,
+        lbx, ubx = self._lbx.copy(), self._ubx.copy()
+        for j, value in self.fixed.items():
+            lbx[j] = ubx[j] = value
+        x0 = np.clip(x0, lbx, ubx)
+        sol = optim.solve(self._solver, RULE, x0=x0, p=weights, lbx=lbx, ubx=ubx,
                           lbg=self._lbg, ubg=self._ubg)
         k = len(self.setup.parameters)
         return Run(sol.x[:k], sol.x[k:], sol.f, sol.status, sol.converged, sol.iterations)
+
+
+def initial_sinkage_ratio(setup: FitSetup, values: dict) -> np.ndarray:
+    """h/r of each row where the soil at ``values`` carries its load (Fz = W), one wheel
+    at a time; 0.5 for the rows of a wheel whose load the numeric load balance reports
+    as not carried (the NLP then finds the sinkage itself, where there is one)."""
+    out = np.full(setup.slip.size, 0.5)
+    soil = setup.soil_with(values)
+    for r, b in set(zip(setup.radius.tolist(), setup.width.tolist())):
+        sel = (setup.radius == r) & (setup.width == b)
+        try:
+            out[sel] = sinkage_for_load(Wheel(r, b), soil, setup.load[sel],
+                                        setup.slip[sel]) / r
+        except LoadNotCarriedError:
+            pass
+    return out

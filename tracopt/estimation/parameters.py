@@ -29,7 +29,8 @@ import numpy as np
 from ..common.errors import InputError
 from ..model.soil import SOIL_PARAMETERS, Soil
 
-#: Parameters that can be fitted: the soil's, then h0 and c3 of Eq. (9).
+#: Parameters that can be fitted: the soil's (with the slopes n_slip_driving,
+#: n_slip_braking of the sinkage exponent n(s)), then h0 and c3 of Eq. (9).
 FITTABLE = SOIL_PARAMETERS + ("base_sinkage", "slip_coefficient")
 SINKAGE_MODELS = ("measured", "load", "slip-sinkage")
 #: Measured quantities that can enter the residuals.
@@ -84,11 +85,43 @@ SPECS = {
     "shear_deformation_modulus": ParameterSpec("m", True, 1.0, 1e-4, 0.2),
     "c1": ParameterSpec("-", False, 1.0, 0.01, 0.99),
     "c2": ParameterSpec("-", False, 1.0, 0.0, 0.98),
+    "n_slip_driving": ParameterSpec("-", False, 1.0, -2.0, 3.0),
+    "n_slip_braking": ParameterSpec("-", False, 1.0, -2.0, 3.0),
     "base_sinkage": ParameterSpec("m", False, 0.01, 1e-5, math.nan),
     "slip_coefficient": ParameterSpec("m", False, 0.01, 0.0, math.nan),
 }
 #: Margin kept in c1 - c2 > 0 and c1 + c2 < 1 (the Soil's validity conditions, Eq. 6).
 C_MARGIN = 1e-3
+#: Least sinkage exponent n(+-1) = n + n_slip_* an NLP may reach (the Soil needs > 0).
+N_MIN = 0.1
+#: The range of n(s) over which the model's accuracy is established (docs/model.md).
+EXPONENT_DOMAIN = (0.2, 3.0)
+#: Physical limits of each parameter [public unit]: where the model stops meaning
+#: anything (phi in (0, 90) deg, K > 0, c >= 0, ...); an interval never crosses one.
+#: None: set by other values (n_slip_*: n(+-1) > 0; h0 < r).
+PHYSICAL = {
+    "n": (0.0, math.inf), "k_c": (0.0, math.inf), "k_phi": (0.0, math.inf),
+    "cohesion": (0.0, math.inf), "friction_angle": (0.0, 90.0),
+    "shear_deformation_modulus": (0.0, math.inf), "c1": (0.0, 1.0), "c2": (0.0, 1.0),
+    "n_slip_driving": None, "n_slip_braking": None, "base_sinkage": None,
+    "slip_coefficient": (0.0, math.inf),
+}
+
+
+def physical_bounds(p: str, values: dict, radius: float) -> tuple[float, float]:
+    """The physical limits (lo, hi) of parameter ``p`` [public unit] (:data:`PHYSICAL`);
+    n_slip_* > -n (n(+-1) > 0), 0 < h0 < r.
+
+    Examples
+    --------
+    >>> physical_bounds("cohesion", {}, 0.1), physical_bounds("n_slip_braking", {"n": 0.8}, 0.1)
+    ((0.0, inf), (-0.8, inf))
+    """
+    if p in ("n_slip_driving", "n_slip_braking"):
+        return -float(values["n"]), math.inf
+    if p == "base_sinkage":
+        return 0.0, float(radius)
+    return PHYSICAL[p]
 #: z of a log-scaled parameter whose lower bound is <= 0 (no logarithm exists).
 LOG_FLOOR = -50.0
 

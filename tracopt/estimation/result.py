@@ -34,15 +34,21 @@ class FitResult:
         Public units (friction angle in degrees). Standard errors of log-scaled
         parameters (k_c, k_phi, K) by the delta method; NaN if not identifiable.
     interval : dict name -> (lo, hi)
-        ``confidence`` intervals: estimate -+ t se for linear parameters; for the
-        log-scaled ones, exp(ln(estimate) -+ t se_ln), i.e. computed in the fitting
-        coordinate. (NaN, NaN) if not identifiable.
+        ``confidence`` intervals of ``interval_method``. "profile": profile likelihood
+        (:mod:`~tracopt.estimation.profile`); an end the data do not determine is the
+        search bound, and ``interval_notes`` says so. "wald": estimate -+ t se for
+        linear parameters, exp(ln(estimate) -+ t se_ln) for the log-scaled ones (in
+        the fitting coordinate), cut at physical limits; (NaN, NaN) if not identifiable
+        or at a bound.
     covariance, correlation : ndarray (k, k)
         Public units (delta method); correlation of the fitting coordinates.
     condition_number : float
         Of the unit-diagonal Gauss–Newton information matrix.
     identifiable : bool
-        False if some parameter could not be identified (see ``warnings``).
+        False if some parameter could not be identified (see ``warnings``): a singular
+        or ill-conditioned information matrix, an estimate at a bound, or a profile
+        interval that reaches a bound of the search box (the bounds, not the data,
+        carry the information), or no converged solve.
     warnings : tuple of str
         Singular or ill-conditioned information, wide intervals, strong correlations,
         estimates at their bounds, load-balance inconsistencies.
@@ -57,8 +63,10 @@ class FitResult:
         Per row used; NaN where the quantity was not measured; residual = predicted -
         measured.
     noise : dict quantity -> float
-        sigma_q of the weights [unit of q]; ``noise_estimated`` whether they were
-        estimated from the residuals.
+        sigma_q of the weights [unit of q] (the rms of the per-row standard deviations
+        for a quantity weighted row by row); ``noise_source`` where each came from
+        ("per-row", "given", "replicates", "residuals"); ``noise_estimated`` whether
+        some were estimated (from the replicates or the residuals).
     residual_variance : float
         s^2 = weighted RSS / dof (close to 1 when the noise is estimated).
     dof : int
@@ -79,6 +87,20 @@ class FitResult:
         Data rows not usable by the sinkage model, with the reason.
     wheel : Wheel
     bounds : dict name -> (lo, hi)
+    interval_method : str
+        "profile" or "wald".
+    wald_interval : dict name -> (lo, hi)
+        The linearised intervals (always computed).
+    interval_notes : dict name -> str
+        Why an interval is missing, cut or open.
+    lack_of_fit : LackOfFit or None
+        The test against the scatter of repeated runs
+        (:mod:`~tracopt.estimation.replicates`).
+    noise_source : dict quantity -> str
+    radius, width : ndarray
+        The wheel of each row used [m].
+    groups : ndarray of int
+        Replicate group of each row used.
     """
 
     parameters: tuple
@@ -114,6 +136,19 @@ class FitResult:
     excluded: tuple
     wheel: Wheel
     bounds: dict = field(default_factory=dict)
+    interval_method: str = "wald"
+    wald_interval: dict = field(default_factory=dict)
+    interval_notes: dict = field(default_factory=dict)
+    lack_of_fit: object = None
+    noise_source: dict = field(default_factory=dict)
+    radius: np.ndarray = None
+    width: np.ndarray = None
+    groups: np.ndarray = None
+
+    @property
+    def rms_residual(self) -> dict:
+        """Root mean square of the residuals of each fitted quantity [its unit]."""
+        return {q: float(np.sqrt(np.nanmean(r ** 2))) for q, r in self.residuals.items()}
 
     def predict(self, slip, *, load=None, sinkage=None) -> dict:
         """The fitted model's DP [N], Fz [N], T [N m] and sinkage h [m] at ``slip``.
@@ -173,9 +208,13 @@ class FitResult:
             "condition_number": self.condition_number, "identifiable": self.identifiable,
             "warnings": list(self.warnings), "sinkage_model": self.sinkage_model,
             "noise": self.noise, "noise_estimated": self.noise_estimated,
+            "noise_source": self.noise_source,
             "residual_variance": self.residual_variance,
-            "rms_residual": {q: float(np.sqrt(np.nanmean(r ** 2)))
-                             for q, r in self.residuals.items()},
+            "rms_residual": self.rms_residual,
+            "interval_method": self.interval_method,
+            "wald_interval": {k: list(v) for k, v in self.wald_interval.items()},
+            "interval_notes": self.interval_notes,
+            "lack_of_fit": None if self.lack_of_fit is None else self.lack_of_fit.as_dict(),
             "status": self.status, "converged": self.converged, "starts": self.starts,
             "successes": self.successes,
             "agreeing": self.agreeing, "rows_used": len(self.rows_used),
@@ -221,9 +260,11 @@ def rows_in_data_order(setup: FitSetup, predictions: dict, sinkage) -> Rows:
     ((0, 1), [4.0, 4.0], ['drawbar_pull'])
     """
     order = np.argsort(setup.rows)  # back to data order
+    observed = setup.observed or {}
     meas = {q: (setup.measured[q] if q in setup.measured else
-                np.full(setup.slip.size, np.nan))[order] for q in QUANTITIES}
+                observed.get(q, np.full(setup.slip.size, np.nan)))[order] for q in QUANTITIES}
     predicted = {q: predictions[q][0][order] for q in QUANTITIES}
-    residuals = {q: predicted[q] - meas[q] for q in setup.measured}
+    residuals = {q: np.where(np.isfinite(setup.measured[q][order]),
+                             predicted[q] - meas[q], np.nan) for q in setup.measured}
     return Rows(tuple(int(i) for i in setup.rows[order]), setup.slip[order], sinkage[order],
                 meas, predicted, residuals)

@@ -17,6 +17,12 @@ sinkage             m, mm, cm              sinkage h, > 0 (and < r when r is kno
 torque              N m, N mm              driving torque T
 run                 (none)                 label of a run whose rows are time samples
 time                s                      time of a sample (kept, not used by the fit)
+drawbar_pull_std    N, kN                  standard deviation of the row's DP, > 0
+torque_std          N m, N mm              standard deviation of the row's T, > 0
+sinkage_std         m, mm, cm              standard deviation of the row's h, > 0
+load_std            N, kN                  standard deviation of the row's W, > 0
+radius              m, mm, cm              radius r of the row's wheel, > 0
+width               m, mm, cm              width b of the row's wheel, > 0
 ==================  =====================  ===============================================
 
 The slip comes from the ``slip`` column or, where it is absent, from ``velocity`` and
@@ -24,6 +30,9 @@ The slip comes from the ``slip`` column or, where it is absent, from ``velocity`
 :func:`tracopt.model.kinematics.slip_from_velocities`). DP comes from
 ``drawbar_pull`` or, where absent, from ``rail_force`` (steady state: DP - EF_g = 0).
 Every other column is optional. An empty cell means "not measured in this row" (NaN).
+The ``*_std`` columns weight the fit row by row (docs/estimation.md); ``radius`` and
+``width`` give each row its own wheel, so that one soil is fitted to several wheels at
+once (an empty cell: the wheel given to the fit).
 
 Bad rows: a row with the wrong number of cells, a cell that is not a number, a value
 out of range, or no slip or no DP at all, is a *bad row*. ``on_bad_row="error"`` (the
@@ -63,7 +72,18 @@ UNITS = {
     "sinkage": {"m": 1.0, "mm": 1e-3, "cm": 1e-2},
     "torque": {"N m": 1.0, "N mm": 1e-3},
     "time": {"s": 1.0},
+    "drawbar_pull_std": {"N": 1.0, "kN": 1e3},
+    "torque_std": {"N m": 1.0, "N mm": 1e-3},
+    "sinkage_std": {"m": 1.0, "mm": 1e-3, "cm": 1e-2},
+    "load_std": {"N": 1.0, "kN": 1e3},
+    "radius": {"m": 1.0, "mm": 1e-3, "cm": 1e-2},
+    "width": {"m": 1.0, "mm": 1e-3, "cm": 1e-2},
 }
+#: The per-row standard deviation column of each measured quantity.
+STD_COLUMNS = {"drawbar_pull": "drawbar_pull_std", "torque": "torque_std",
+               "sinkage": "sinkage_std", "load": "load_std"}
+#: Optional per-row columns (not plain measurements): standard deviations and the wheel.
+_EXTRA = (*STD_COLUMNS.values(), "radius", "width")
 #: Numeric columns of a :class:`RigData` (SI).
 QUANTITIES = tuple(UNITS)
 #: Policies for bad rows.
@@ -98,6 +118,12 @@ class RigData:
         The file name, or ``"<memory>"``.
     slip_source : str
         "slip" (measured) or "velocities" (Eq. 3).
+    columns : tuple of str
+        The columns of the source, in order.
+    drawbar_pull_std, torque_std, sinkage_std, load_std : ndarray or None
+        Per-row standard deviations of DP [N], T [N m], h [m], W [N] (NaN: not given).
+    radius, width : ndarray or None
+        Per-row wheel radius and width [m] (NaN: the wheel given to the fit).
     """
 
     slip: np.ndarray
@@ -115,6 +141,12 @@ class RigData:
     source: str = "<memory>"
     slip_source: str = "slip"
     columns: tuple = field(default=())
+    drawbar_pull_std: np.ndarray | None = None
+    torque_std: np.ndarray | None = None
+    sinkage_std: np.ndarray | None = None
+    load_std: np.ndarray | None = None
+    radius: np.ndarray | None = None
+    width: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.slip.size)
@@ -144,7 +176,7 @@ class RigData:
         idx = np.arange(len(self))[index]
         arrays = {k: (None if getattr(self, k) is None else np.asarray(getattr(self, k))[idx])
                   for k in ("slip", "drawbar_pull", "load", "sinkage", "torque", "velocity",
-                            "angular_velocity", "rail_force", "time")}
+                            "angular_velocity", "rail_force", "time", *_EXTRA)}
         run = None if self.run is None else tuple(self.run[i] for i in idx)
         lines = tuple(self.lines[i] for i in idx) if self.lines else ()
         return RigData(**arrays, run=run, lines=lines, skipped=self.skipped,
@@ -162,9 +194,10 @@ class RigData:
         <BLANKLINE>
         """
         names = [k for k in ("run", "time", "slip", "velocity", "angular_velocity",
-                             "drawbar_pull", "rail_force", "load", "sinkage", "torque")
+                             "drawbar_pull", "rail_force", "load", "sinkage", "torque",
+                             *_EXTRA)
                  if getattr(self, k) is not None]
-        unit = {"run": None, "torque": "N m", "slip": "-"}
+        unit = {"run": None, "torque": "N m", "torque_std": "N m", "slip": "-"}
         header = [k if k == "run" else f"{k} [{unit.get(k) or next(iter(UNITS[k]))}]"
                   for k in names]
         buf = io.StringIO()
@@ -180,7 +213,8 @@ class RigData:
 
 
 def rig_data(slip, drawbar_pull, *, load=None, sinkage=None, torque=None, run=None,
-             source: str = "<memory>") -> RigData:
+             source: str = "<memory>", drawbar_pull_std=None, torque_std=None,
+             sinkage_std=None, load_std=None, radius=None, width=None) -> RigData:
     """Build :class:`RigData` from arrays (SI units), validated like a file.
 
     Parameters
@@ -191,6 +225,10 @@ def rig_data(slip, drawbar_pull, *, load=None, sinkage=None, torque=None, run=No
     load, sinkage, torque : array_like, optional
         [N] (> 0), [m] (> 0), [N m]; NaN marks a value not measured.
     run : sequence of str, optional
+    drawbar_pull_std, torque_std, sinkage_std, load_std : array_like, optional
+        Per-row standard deviations [N], [N m], [m], [N] (> 0; NaN: not given).
+    radius, width : array_like, optional
+        Per-row wheel [m] (> 0; NaN: the wheel given to the fit; sinkage < radius).
 
     Returns
     -------
@@ -214,13 +252,19 @@ def rig_data(slip, drawbar_pull, *, load=None, sinkage=None, torque=None, run=No
     s = _array("slip", slip)
     m = s.size
     out = {"slip": s, "drawbar_pull": _array("drawbar_pull", drawbar_pull, m)}
-    for name, x in (("load", load), ("sinkage", sinkage), ("torque", torque)):
+    extra = {"drawbar_pull_std": drawbar_pull_std, "torque_std": torque_std,
+             "sinkage_std": sinkage_std, "load_std": load_std, "radius": radius,
+             "width": width}
+    for name, x in (("load", load), ("sinkage", sinkage), ("torque", torque),
+                    *extra.items()):
         out[name] = None if x is None else _array(name, x, m, allow_nan=True)
     for name, x in out.items():
         if x is None:
             continue
         for i, value in enumerate(x):
             why = _range_problem(name, value, None)
+            if not why and name == "sinkage" and out.get("radius") is not None:
+                why = _range_problem(name, value, out["radius"][i])
             if why:
                 raise InputError(f"{name}[{i}] {why}")
     if run is not None:
@@ -258,6 +302,8 @@ def _range_problem(name: str, x: float, radius: float | None) -> str | None:
         return f"sinkage must be < the wheel radius {radius:g} m, got {x:g}"
     if name in ("velocity", "angular_velocity") and x < 0.0:
         return f"{name} must be >= 0, got {x:g}"
+    if name in _EXTRA and not x > 0.0:
+        return f"{name} must be > 0, got {x:g}"
     return None
 
 
@@ -338,10 +384,14 @@ def parse_rig_csv(text: str, *, radius: float | None = None, on_bad_row: str = "
     if "slip" in table:
         slip, source = table["slip"], "slip"
     else:
-        if radius is None:
+        row_r = table.get("radius")
+        if row_r is not None and radius is not None:
+            row_r = np.where(np.isnan(row_r), radius, row_r)
+        if radius is None and (row_r is None or np.isnan(row_r).any()):
             raise RigDataError(f"{origin}: slip from velocity and angular_velocity needs "
                                f"the wheel radius")
-        slip = slip_from_velocities(table["velocity"], table["angular_velocity"], radius)
+        slip = slip_from_velocities(table["velocity"], table["angular_velocity"],
+                                    radius if row_r is None else row_r)
         source = "velocities"
     dp = table.get("drawbar_pull", table.get("rail_force"))
     if "drawbar_pull" in table and "rail_force" in table:  # rail force fills the gaps
@@ -352,7 +402,7 @@ def parse_rig_csv(text: str, *, radius: float | None = None, on_bad_row: str = "
         angular_velocity=table.get("angular_velocity"), rail_force=table.get("rail_force"),
         time=table.get("time"), run=tuple(r["run"] for r in rows) if "run" in names else None,
         lines=tuple(lines), skipped=tuple(skipped), source=origin, slip_source=source,
-        columns=tuple(names))
+        columns=tuple(names), **{k: table.get(k) for k in _EXTRA})
 
 
 def _records(text):
@@ -382,10 +432,14 @@ def _parse_row(cells, cols, radius):
         if not math.isfinite(x):
             raise InputError(f"{name} must be finite, got {cell!r}")
         x *= factor
-        why = _range_problem(name, x, radius)
+        why = _range_problem(name, x, None if name == "sinkage" else radius)
         if why:
             raise InputError(why)
         row[name] = x
+    h, r_row = row.get("sinkage", math.nan), row.get("radius", math.nan)
+    why = _range_problem("sinkage", h, radius if math.isnan(r_row) else r_row)
+    if why:  # sinkage < r, with the row's own wheel where it has one
+        raise InputError(why)
     if math.isnan(row.get("slip", math.nan)):
         v, w = row.get("velocity", math.nan), row.get("angular_velocity", math.nan)
         if "slip" in row or math.isnan(v) or math.isnan(w):

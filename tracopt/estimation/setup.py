@@ -26,6 +26,7 @@ from ..model.wheel import Wheel
 from .parameters import (
     ALLOWED_RESIDUALS,
     DEFAULT_RESIDUALS,
+    QUANTITIES,
     SPECS,
     check_parameters,
     from_z,
@@ -34,7 +35,8 @@ from .parameters import (
     to_z,
     z_bounds,
 )
-from .rigdata import RigData
+from .replicates import replicate_groups
+from .rigdata import STD_COLUMNS, RigData
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,6 +73,20 @@ class FitSetup:
         Measured sinkage of the rows (None without a sinkage column).
     load : ndarray (M,) [N] or None
         Measured load of the rows (None without a load column).
+    radius, width : ndarray (M,) [m]
+        The wheel of each row: the data's ``radius``/``width`` columns where given,
+        else the ``wheel``'s.
+    std : dict quantity -> ndarray (M,)
+        Per-row standard deviations of the quantities that have a ``*_std`` column.
+    groups : ndarray of int (M,)
+        Replicate group of each row (same slip within ``slip_tolerance``, wheel and
+        load; :func:`~tracopt.estimation.replicates.replicate_groups`).
+    time_samples : bool
+        The rows are time samples of runs (a ``run`` column): they are not independent
+        replicates.
+    observed : dict quantity -> ndarray (M,)
+        Every measured quantity of the rows (DP, T, h, W), residual or not (NaN: not
+        measured).
     """
 
     wheel: Wheel
@@ -89,6 +105,12 @@ class FitSetup:
     count: int
     sinkage: np.ndarray | None
     load: np.ndarray | None
+    radius: np.ndarray = None
+    width: np.ndarray = None
+    std: dict = None
+    groups: np.ndarray = None
+    time_samples: bool = False
+    observed: dict = None
 
     @property
     def quantities(self) -> tuple:
@@ -140,7 +162,7 @@ class FitSetup:
         if self.model == "measured":
             return self.sinkage
         if self.model == "load":
-            return np.asarray(y, dtype=float) * self.wheel.radius
+            return np.asarray(y, dtype=float) * self.radius
         vals = self.values(z)
         return vals["base_sinkage"] + vals["slip_coefficient"] * self.slip
 
@@ -175,7 +197,7 @@ class FitSetup:
 def fit_setup(data: RigData, wheel: Wheel, soil: Soil, parameters, *,
               sinkage: str = "measured", base_sinkage: float | None = None,
               slip_coefficient: float | None = None, bounds: dict | None = None,
-              residuals=None) -> FitSetup:
+              residuals=None, slip_tolerance: float = 0.005) -> FitSetup:
     """Check the inputs of a fit and gather them (arguments as for
     :func:`tracopt.estimation.fit_soil`, whose caller-facing checks come first).
 
@@ -200,11 +222,14 @@ def fit_setup(data: RigData, wheel: Wheel, soil: Soil, parameters, *,
     (array([0, 1, 3]), ((2, 'no sinkage in this row'),), ('drawbar_pull',), 3)
     """
     parameters = check_parameters(parameters, sinkage)
+    if not (isinstance(slip_tolerance, (int, float)) and slip_tolerance >= 0):
+        raise InputError(f"slip_tolerance must be >= 0, got {slip_tolerance!r}")
+    radius, width = _row_wheels(data, wheel)
     if sinkage == "slip-sinkage":
         base_sinkage, slip_coefficient = slip_sinkage_start(data, wheel, base_sinkage,
                                                             slip_coefficient)
     start = start_values(soil, base_sinkage, slip_coefficient)
-    bnds = parameter_bounds(parameters, bounds, wheel.radius, start)
+    bnds = parameter_bounds(parameters, bounds, float(radius.min()), start)
     need = {"measured": "sinkage", "load": "load"}.get(sinkage)
     col = getattr(data, need) if need else None
     if need and col is None:
@@ -212,6 +237,11 @@ def fit_setup(data: RigData, wheel: Wheel, soil: Soil, parameters, *,
     use = np.isfinite(col) if need else np.ones(len(data), dtype=bool)
     excluded = tuple((int(i), f"no {need} in this row") for i in np.flatnonzero(~use))
     rows = np.flatnonzero(use)
+    if rows.size == 0:
+        raise InputError(f"no row of the data can be used: every one of the {len(data)} "
+                         f"rows lacks the {need} that the {sinkage!r} sinkage model needs")
+    if sinkage == "slip-sinkage":
+        _check_slip_sinkage_start(data.slip[rows], radius[rows], start)
     measured = {}
     for q in _residuals(residuals, sinkage):
         x = getattr(data, q)
@@ -222,13 +252,67 @@ def fit_setup(data: RigData, wheel: Wheel, soil: Soil, parameters, *,
     if m <= k:
         raise InputError(f"{m} measured values cannot determine {k} parameters "
                          f"and their uncertainty: need more than {k}")
+    std = _row_std(data, rows, measured, index)
     lo, hi = z_bounds(parameters, bnds, start)
+    load = data.load[rows] if data.load is not None else None
+    keys = [radius[rows], width[rows]] + ([load] if load is not None else [])
     return FitSetup(
         wheel=wheel, soil=soil, parameters=parameters, model=sinkage, start=start,
         bounds=bnds, z_lower=lo, z_upper=hi, rows=rows, excluded=excluded,
         slip=data.slip[rows], measured=measured, index=index, count=m,
         sinkage=data.sinkage[rows] if data.sinkage is not None else None,
-        load=data.load[rows] if data.load is not None else None)
+        load=load, radius=radius[rows], width=width[rows], std=std,
+        groups=replicate_groups(data.slip[rows], keys, slip_tolerance),
+        time_samples=data.run is not None,
+        observed={q: (np.full(rows.size, np.nan) if getattr(data, q) is None
+                      else getattr(data, q)[rows]) for q in QUANTITIES})
+
+
+def _row_wheels(data: RigData, wheel: Wheel) -> tuple[np.ndarray, np.ndarray]:
+    """Radius and width [m] of each row: the data's columns, the wheel where empty."""
+    out = []
+    for name in ("radius", "width"):
+        col = getattr(data, name, None)
+        base = getattr(wheel, name)
+        out.append(np.full(len(data), base) if col is None
+                   else np.where(np.isnan(col), base, col).astype(float))
+    radius = out[0]
+    if data.sinkage is not None:
+        bad = np.flatnonzero(~(data.sinkage < radius) & np.isfinite(data.sinkage))
+        if bad.size:
+            i = int(bad[0])
+            raise InputError(f"row {i}: sinkage {data.sinkage[i]:g} m must be < the wheel "
+                             f"radius {radius[i]:g} m")
+    return radius, out[1]
+
+
+def _row_std(data: RigData, rows, measured: dict, index: dict) -> dict:
+    """Per-row standard deviations of the residual quantities with a ``*_std`` column;
+    every measured value of such a quantity must have one."""
+    out = {}
+    for q in measured:
+        col = getattr(data, STD_COLUMNS[q], None)
+        if col is None:
+            continue
+        sd = col[rows]
+        missing = index[q][~np.isfinite(sd[index[q]])]
+        if missing.size:
+            raise InputError(f"{STD_COLUMNS[q]} is missing in row {int(rows[missing[0]])} "
+                             f"(and {missing.size - 1} more) where {q} is measured: give "
+                             f"it wherever {q} is, or leave the column out")
+        out[q] = sd
+    return out
+
+
+def _check_slip_sinkage_start(slip, radius, start) -> None:
+    """The slip–sinkage start h0 + c3 s must lie in (0, r) at every row (Eq. 9)."""
+    h = start["base_sinkage"] + start["slip_coefficient"] * slip
+    bad = np.flatnonzero(~((h > 0) & (h < radius)))
+    if bad.size:
+        i = int(bad[0])
+        raise InputError(f"the slip-sinkage start h0 + c3 s = {h[i]:g} m at slip "
+                         f"{slip[i]:g} is outside (0, r = {radius[i]:g} m): change "
+                         f"base_sinkage or slip_coefficient")
 
 
 def _residuals(residuals, sinkage):

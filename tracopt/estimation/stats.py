@@ -1,14 +1,21 @@
-"""Student-t quantiles without scipy (scipy is a test dependency of tracopt only).
+"""Student-t quantiles and the tail probabilities of the F and chi-square tests,
+without scipy.
 
 The t distribution's CDF is F(t) = 1 - I_x(nu/2, 1/2) / 2 for t > 0 with
 x = nu / (nu + t^2), I the regularised incomplete beta function, evaluated by its
-continued fraction (modified Lentz); the quantile is found by bisection on F.
+continued fraction (modified Lentz); the quantile is found by bisection on F. The F
+distribution's upper tail is P(F > f) = I_x(d2/2, d1/2) with x = d2 / (d2 + d1 f)
+[1, 26.6.2]; the chi-square upper tail is the regularised upper incomplete gamma
+function Q(k/2, x/2) [1, 26.4.2], by its series below a + 1 and its continued fraction
+above [1, 6.5.29, 6.5.31].
 
 References
 ----------
 .. [1] M. Abramowitz, I. A. Stegun, *Handbook of Mathematical Functions*, 1964,
    26.5.8 (continued fraction of I_x(a, b)) and 26.7.1 (t distribution).
 .. [2] W. J. Lentz, Applied Optics 15(3), 1976 (evaluation of continued fractions).
+.. [3] G. A. F. Seber, C. J. Wild, *Nonlinear Regression*, Wiley, 1989, Sec. 9.3
+   (the lack-of-fit test against replicates).
 """
 
 from __future__ import annotations
@@ -102,3 +109,76 @@ def t_quantile(p: float, dof: float) -> float:
         if hi - lo <= 1e-14 * hi:
             break
     return 0.5 * (lo + hi)
+
+
+def f_sf(f: float, d1: float, d2: float) -> float:
+    """Upper tail P(F > f) of the F distribution with (d1, d2) > 0 degrees of freedom.
+
+    Examples
+    --------
+    >>> round(f_sf(1.0, 2, 2), 14)  # F(2, 2): P(F > f) = 1 / (1 + f)
+    0.5
+    >>> f_sf(0.0, 3, 7)
+    1.0
+    """
+    if not (d1 > 0 and d2 > 0):
+        raise InputError(f"degrees of freedom must be > 0, got {d1!r}, {d2!r}")
+    if not f > 0:
+        return 1.0
+    if math.isinf(f):
+        return 0.0
+    return betainc(0.5 * d2, 0.5 * d1, d2 / (d2 + d1 * f))
+
+
+def _gamma_series(a: float, x: float) -> float:
+    """Regularised lower incomplete gamma P(a, x) by its series [1, 6.5.29]."""
+    term = total = 1.0 / a
+    ap = a
+    for _ in range(100000):
+        ap += 1.0
+        term *= x / ap
+        total += term
+        if abs(term) < abs(total) * 1e-17:
+            break
+    return total * math.exp(-x + a * math.log(x) - math.lgamma(a))
+
+
+def _gamma_fraction(a: float, x: float) -> float:
+    """Regularised upper incomplete gamma Q(a, x) by its continued fraction [1, 6.5.31]
+    (modified Lentz [2])."""
+    tiny = 1e-300
+    b = x + 1.0 - a
+    c, d = 1.0 / tiny, 1.0 / b
+    h = d
+    for i in range(1, 100000):
+        an = -i * (i - a)
+        b += 2.0
+        d = an * d + b
+        d = 1.0 / (d if abs(d) > tiny else tiny)
+        c = b + an / c
+        c = c if abs(c) > tiny else tiny
+        h *= d * c
+        if abs(d * c - 1.0) < 1e-16:
+            break
+    return math.exp(-x + a * math.log(x) - math.lgamma(a)) * h
+
+
+def chi2_sf(x: float, dof: float) -> float:
+    """Upper tail P(X > x) of the chi-square distribution with ``dof`` > 0 degrees of
+    freedom.
+
+    Examples
+    --------
+    >>> round(chi2_sf(2.0, 2), 14) == round(math.exp(-1.0), 14)  # 2 dof: exp(-x/2)
+    True
+    """
+    if not dof > 0:
+        raise InputError(f"dof must be > 0, got {dof!r}")
+    if not x > 0:
+        return 1.0
+    if math.isinf(x):
+        return 0.0
+    a, y = 0.5 * dof, 0.5 * x
+    if y < a + 1.0:
+        return 1.0 - _gamma_series(a, y)
+    return _gamma_fraction(a, y)

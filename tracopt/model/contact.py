@@ -71,6 +71,9 @@ BRAKING_QUADRATURES = {
     "root_right": QuadratureOptions(rear=20, front=20, layer=28, entry_layer=40),
 }
 DEFAULT_QUADRATURE = None
+#: The soil entries the model reads: the first ones of the soil vector, which a later
+#: parameter may lengthen (tracopt.mpc only passes the vector on).
+_READ = len(SOIL_PARAMETERS)
 #: Node counts of bracketing scans (limit surfaces, load balance): ~1e-5 relative,
 #: enough to locate a sign change; every result is then refined and checked with the
 #: accurate model.
@@ -194,7 +197,7 @@ def contact_forces(sinkage, slip, radius, width, soil, *, mode="general",
     if len(soil) != len(SOIL_PARAMETERS):
         raise InputError(f"soil must have {len(SOIL_PARAMETERS)} entries {SOIL_PARAMETERS}")
     n, k_c, k_phi, cohesion, phi, modulus, c1, c2, n_drive, n_brake = (
-        soil[i] for i in range(len(SOIL_PARAMETERS)))
+        soil[i] for i in range(_READ))
     theta_f = st.entry_angle(sinkage, radius)
     theta_m = st.max_stress_angle(theta_f, slip, c1, c2)
     tan_phi = ca.tan(phi)
@@ -310,7 +313,7 @@ def stress_expressions(theta, sinkage, slip, radius, width, soil):
     [15695, 3797]
     """
     n, k_c, k_phi, cohesion, phi, modulus, c1, c2, n_drive, n_brake = (
-        soil[i] for i in range(len(SOIL_PARAMETERS)))
+        soil[i] for i in range(_READ))
     theta_f = st.entry_angle(sinkage, radius)
     theta_m = st.max_stress_angle(theta_f, slip, c1, c2)
     n = ca.if_else(slip >= 0, st.sinkage_exponent_driving(n, n_drive, slip),
