@@ -233,3 +233,51 @@ def test_braking_interior_zero_against_a_dense_scan():
             continue
         assert has == bool((g < 0).any() and (g > 0).any()), (tf, s)
     assert got.any() and not got.all()
+
+
+def test_slip_exponent_through_limit_design_and_mpc():
+    """n(s) reaches every consumer of the soil vector: a tractive limit, a design and a
+    short MPC closed loop, each checked against the independent reference (limit,
+    design) or for its properties (MPC)."""
+    from reference import reference_forces
+
+    from tracopt.design import DesignSpec, MassModel, design
+    from tracopt.mpc import RTI, OCPSettings, Scenario, simulate
+
+    def ref(wheel, soil, h, s):
+        return reference_forces(wheel.radius, wheel.width, soil.n, soil.k_c, soil.k_phi,
+                                soil.cohesion, soil.friction_angle,
+                                soil.shear_deformation_modulus, soil.c1, soil.c2, h, s,
+                                n_slip_driving=soil.n_slip_driving,
+                                n_slip_braking=soil.n_slip_braking)
+
+    wheel = tracopt.Wheel(0.1, 0.1)
+    soil = DRY.replace(n=0.9, n_slip_driving=0.4, n_slip_braking=0.8)
+    lim = tracopt.tractive_limit(wheel, soil, slip=1.0)
+    at = ref(wheel, soil, lim.sinkage, 1.0)
+    assert lim.status == "optimal"
+    # DP = 0 at the limit, in the reference's model: the force model's 1e-9 target
+    assert abs(at.drawbar_pull) <= 1e-9 * at.vertical_force
+    # the driving slope moves the limit at s = 1 (n(1) = 1.3 instead of 0.9)
+    const = tracopt.tractive_limit(wheel, soil.replace(n_slip_driving=0.0), slip=1.0)
+    assert abs(const.sinkage_ratio - lim.sinkage_ratio) > 1e-3
+
+    lunar = LUNAR.replace(n_slip_driving=0.5)
+    spec = DesignSpec(load=50.0, objective="mass", radius=(0.05, 0.4), width=(0.03, 0.3),
+                      slip_max=0.3, drawbar_pull_fraction=0.15,
+                      mass_model=MassModel(density=2700.0, rim_thickness=0.002,
+                                           side_thickness=0.001))
+    res = design(spec, lunar)
+    assert res.ok, res.message
+    pt = res.points[0]
+    at = ref(tracopt.Wheel(res.radius, res.width), lunar, pt.sinkage, pt.slip)
+    # the design's load balance and pull requirement hold in the reference model
+    assert at.vertical_force == pytest.approx(50.0, rel=1e-8)
+    assert at.drawbar_pull >= 0.15 * 50.0 * (1 - 1e-8)
+
+    settings = OCPSettings(horizon=10, dt=0.1, margin=0.1)
+    scenario = Scenario(LUNAR.replace(n_slip_driving=0.3, n_slip_braking=0.5), duration=2.0,
+                        speed_reference=0.1, external_force=((0.0, 3.0),), initial_slip=0.2)
+    m = simulate(RTI(settings), scenario).metrics()
+    assert m["failures"] == 0 and not m["stuck"] and m["limit_violations"] == 0
+    assert m["distance"] > 0.15  # it moves at about the 0.1 m/s it is asked for
