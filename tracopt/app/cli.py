@@ -123,8 +123,10 @@ def _add_fit(sub) -> None:
     p.add_argument("--starts", type=int, default=8, help="multi-start count (8)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts (0)")
     p.add_argument("--on-bad-row", default="error", help="error (default) or skip")
-    p.add_argument("--noise", type=_pairs, default=None,
-                   help="noise std per quantity, e.g. drawbar_pull=0.5,torque=0.05")
+    p.add_argument("--noise", type=_noise, default=None,
+                   help="noise std per quantity, e.g. drawbar_pull=0.5,torque=0.05, or "
+                   "'replicates' (the scatter of repeated runs); default: per-row *_std "
+                   "columns, else estimated from the residuals")
     p.add_argument("--bounds", type=_pairs, default=None,
                    help="bounds, e.g. friction_angle=20:45")
     p.add_argument("--residuals", default=None,
@@ -133,8 +135,20 @@ def _add_fit(sub) -> None:
                    help="wheel loads [N] of a vehicle on the fitted soil: its steady slip")
     p.add_argument("--resistance", type=float, default=0.0,
                    help="external resistance of the vehicle [N] (0)")
+    p.add_argument("--intervals", default="auto",
+                   help="auto (default: profile likelihood for up to 3 parameters), "
+                   "profile, or wald (linearised, fast)")
+    p.add_argument("--compare", action="store_true",
+                   help="fit every sinkage model the data allow, each with and without "
+                   "n(s) and cohesion, and print one table (parameters, rms per signal, "
+                   "lack-of-fit p, AIC, BIC)")
     p.add_argument("--out", default=None, help="write figures, CSV and summary here")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+
+
+def _noise(text: str):
+    """--noise: 'replicates' or name=value pairs."""
+    return "replicates" if text.strip() == "replicates" else _pairs(text)
 
 
 def _soil(args):
@@ -240,7 +254,8 @@ def _cmd_fit(args) -> int:
         overrides=overrides, sinkage=args.sinkage, starts=args.starts, seed=args.seed,
         on_bad_row=args.on_bad_row, noise=args.noise, bounds=bounds,
         residuals=[x.strip() for x in args.residuals.split(",")] if args.residuals else None,
-        vehicle_loads=args.vehicle_loads, resistance=args.resistance)
+        vehicle_loads=args.vehicle_loads, resistance=args.resistance,
+        intervals=args.intervals, compare=args.compare)
     try:
         text, summary = fit_problem.run(problem, args.out)
     except OSError as exc:

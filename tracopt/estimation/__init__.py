@@ -27,7 +27,14 @@ The fit, :func:`fit_soil` in :mod:`~tracopt.estimation.fit`, whose
   t quantiles): the Gauss–Newton covariance and identifiability;
 * :mod:`~tracopt.estimation.intervals`, :mod:`~tracopt.estimation.diagnostics`:
   estimates with intervals, and the warnings;
+* :mod:`~tracopt.estimation.replicates`: replicate groups, pure error and the
+  lack-of-fit test;
+* :mod:`~tracopt.estimation.profile`: profile-likelihood intervals;
+* :mod:`~tracopt.estimation.inference`: intervals, tests and warnings at the estimate;
 * :mod:`~tracopt.estimation.result`: :class:`FitResult`.
+
+:func:`~tracopt.estimation.compare.compare_models` fits the sinkage models and the
+optional terms (n(s), cohesion) side by side (``tracopt fit --compare``).
 """
 
 from ..model.kinematics import slip_from_velocities  # re-exported: the public name
@@ -38,12 +45,14 @@ from .analysis import (
     drawbar_pull_from_rail_force,
     self_propelled_point,
 )
+from .compare import Comparison, compare_models
 from .fit import FITTABLE, SINKAGE_MODELS, FitError, FitResult, fit_soil
 from .multiwheel import SteadyState, steady_slip
 from .rigdata import RigData, RigDataError, parse_rig_csv, read_rig_data, rig_data
 
 __all__ = [
     "FITTABLE",
+    "Comparison",
     "SINKAGE_MODELS",
     "FitError",
     "FitResult",
@@ -53,6 +62,7 @@ __all__ = [
     "SelfPropelledPoint",
     "SteadyState",
     "average_runs",
+    "compare_models",
     "drawbar_pull_from_rail_force",
     "fit_soil",
     "parse_rig_csv",

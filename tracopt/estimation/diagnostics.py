@@ -341,9 +341,10 @@ def load_balance_warnings(setup: FitSetup, y, sinkage) -> list:
     if setup.model != "load":
         return []
     if sinkage is None:
-        return ["the smallest root of Fz = W could not be found by the numeric load balance "
-                "for every row (the load is reported as not carried); the NLP's sinkage, "
-                "where Fz = W, is used"]
+        return ["the numeric load balance (tracopt.sinkage_for_load) reports the load as "
+                "not carried at some row although the fit found a sinkage with Fz = W "
+                "there (Fz not monotonic in h); whether that is the smallest root was not "
+                "checked"]
     dev = np.max(np.abs(np.asarray(y) * setup.radius - sinkage) / sinkage)
     if dev > OTHER_ROOT:
         return [f"the NLP's load-balance sinkage differs from the smallest root of "

@@ -2,7 +2,11 @@
 
 * :func:`data_figure`: the s–DP, s–T and s–h curves of the data (raw rows, averages of
   repeated runs with their scatter), and the fitted model's prediction;
-* :func:`residual_figure`: residuals of a fit against slip, with the +-2 sigma band.
+* :func:`residual_figure`: residuals of a fit against slip, with the +-2 sigma band of
+  the weights and the scatter of the repeated runs (group means +- their standard
+  deviation);
+* :func:`comparison_figure`: the residuals of the variants of a model comparison per
+  signal against slip, with the scatter of the repeated runs.
 
 Both return a ``matplotlib.figure.Figure``; save it with
 :func:`tracopt.common.io.atomic_savefig`.
@@ -101,13 +105,95 @@ def residual_figure(fit: FitResult, title: str = ""):
     for ax, q in zip(axs, names):
         k = _SCALE.get(q, 1.0)
         unit = "mm" if q == "sinkage" else UNITS[q]
+        source = fit.noise_source.get(q, "")
         ax.axhspan(-2 * k * fit.noise[q], 2 * k * fit.noise[q], color="C0", alpha=0.12,
-                   label="+-2 sigma")
+                   label=f"+-2 sigma ({source})" if source else "+-2 sigma")
         ax.axhline(0.0, color="k", lw=0.6)
-        ax.plot(fit.slip, k * fit.residuals[q], "o", ms=4, color="C3")
+        ax.plot(fit.slip, k * fit.residuals[q], "o", ms=3, color="C3", alpha=0.6,
+                label="rows")
+        if fit.groups is not None:
+            _replicate_bars(ax, fit.slip, fit.residuals[q], fit.groups, k)
         ax.set_xlabel("slip s [-]")
         ax.set_ylabel(f"{q.replace('_', ' ')} residual [{unit}]")
         ax.legend(fontsize=7)
     est = ", ".join(f"{p} = {fit.estimate[p]:.4g}" for p in fit.parameters)
-    fig.suptitle(title or f"residuals of the fit ({est})", fontsize=9)
+    lof = fit.lack_of_fit
+    test = (f"; lack of fit p = {lof.p_value:.2g}" if lof is not None and lof.available
+            else "")
+    fig.suptitle(title or f"residuals of the fit ({est}{test})", fontsize=9)
+    return fig
+
+
+def _replicate_bars(ax, slip, residual, groups, k, color="k", label="repeated runs: mean +- std"):
+    """Mean +- sample standard deviation of the residuals of each replicate group."""
+    xs, ys, es = [], [], []
+    for g in np.unique(groups):
+        sel = (groups == g) & np.isfinite(residual)
+        if sel.sum() < 2:
+            continue
+        xs.append(float(np.mean(slip[sel])))
+        ys.append(k * float(np.mean(residual[sel])))
+        es.append(k * float(np.std(residual[sel], ddof=1)))
+    if xs:
+        ax.errorbar(xs, ys, yerr=es, fmt="s", ms=3, capsize=3, color=color, lw=1,
+                    label=label)
+
+
+def comparison_figure(comparison, title: str = ""):
+    """Residuals of each fitted variant of a comparison against slip, per signal (group
+    means, lines), with the +-2 std band of the repeated runs' scatter around zero.
+
+    Examples
+    --------
+    >>> import numpy as np, tracopt
+    >>> from tracopt.estimation import rig_data
+    >>> from tracopt.estimation.compare import compare_models
+    >>> wheel, soil = tracopt.Wheel(0.1, 0.1), tracopt.soils.get("dry-sand")
+    >>> s = np.repeat([0.1, 0.3, 0.5, 0.7], 2)
+    >>> dp = tracopt.wheel_forces(wheel, soil, 0.02, s).drawbar_pull + np.tile([0.1, -0.1], 4)
+    >>> cmp = compare_models(rig_data(s, dp, sinkage=np.full(8, 0.02)), wheel, soil,
+    ...                      ["friction_angle"], sinkages=["measured"], terms=[], starts=1)
+    >>> [ax.get_ylabel() for ax in comparison_figure(cmp).axes]
+    ['drawbar pull residual [N]']
+    """
+    from matplotlib.figure import Figure
+
+    fitted = [v for v in comparison.variants if v.fit is not None]
+    names = []
+    for v in fitted:
+        names += [q for q in v.fit.residuals if q not in names]
+    names = names or ["drawbar_pull"]
+    fig = Figure(figsize=(4.6 * len(names) + 1.5, 4.0), layout="constrained")
+    axs = np.atleast_1d(fig.subplots(1, len(names)))
+    for ax, q in zip(axs, names):
+        k = _SCALE.get(q, 1.0)
+        unit = "mm" if q == "sinkage" else UNITS[q]
+        scatter = [v.fit.lack_of_fit.of(q).scatter for v in fitted
+                   if v.fit.lack_of_fit is not None and v.fit.lack_of_fit.of(q) is not None]
+        scatter = [x for x in scatter if np.isfinite(x)]
+        if scatter:
+            sd = float(np.median(scatter))
+            ax.axhspan(-2 * k * sd, 2 * k * sd, color="0.85", label="+-2 std of repeated runs")
+        ax.axhline(0.0, color="k", lw=0.6)
+        for i, v in enumerate(fitted):
+            if q not in v.fit.residuals:
+                continue
+            f = v.fit
+            groups = f.groups if f.groups is not None else np.arange(f.slip.size)
+            xs, ys = [], []
+            for g in np.unique(groups):
+                sel = (groups == g) & np.isfinite(f.residuals[q])
+                if sel.any():
+                    xs.append(float(np.mean(f.slip[sel])))
+                    ys.append(k * float(np.mean(f.residuals[q][sel])))
+            order = np.argsort(xs)
+            ax.plot(np.array(xs)[order], np.array(ys)[order], "o-", ms=3, lw=1,
+                    color=f"C{i % 10}", label=v.label)
+        ax.set_xlabel("slip s [-]")
+        ax.set_ylabel(f"{q.replace('_', ' ')} residual [{unit}]")
+    handles, labels = axs[0].get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, labels, loc="outside right upper", fontsize=7)
+    fig.suptitle(title or "residuals of the compared models (means of the repeated runs)",
+                 fontsize=9)
     return fig

@@ -44,7 +44,7 @@ from .diagnostics import (
 from .intervals import WaldIntervals, wald_intervals
 from .parameters import SPECS, physical_bounds
 from .profile import ProfileInterval, profile_intervals
-from .replicates import LackOfFit, lack_of_fit, stated_noise_test
+from .replicates import LackOfFit, lack_of_fit, pure_error, stated_noise_test
 from .residuals import evaluate_model, smallest_roots
 
 
@@ -186,6 +186,11 @@ def _consistency(st, at, noise, z) -> list:
     i = st.index["drawbar_pull"]
     sigma = np.full(st.slip.size, np.nan)
     sigma[i] = noise.row_sigma(st, "drawbar_pull")
+    ss, dof, _ = pure_error(dp[i], st.groups[i])
+    if dof > 0 and ss > 0 and "drawbar_pull" not in noise.per_row:
+        # the scatter of the repeated runs, which a misfit does not inflate as it does
+        # a noise estimated from the residuals
+        sigma[i] = np.sqrt(ss / dof)
     ok = np.isfinite(sigma)
     out += pull_warnings(st.slip[ok], st.groups[ok], dp[ok],
                          at.predictions["drawbar_pull"].value[ok], sigma[ok])

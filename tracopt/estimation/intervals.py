@@ -118,6 +118,6 @@ def wald_intervals(parameters, z, values: dict, cov: Covariance, at_bound=(),
                (("below at", plo, lo < plo), ("above at", phi, hi > phi)) if hit]
         if cut:
             notes[p] = f"cut at the physical limit ({', '.join(cut)})"
-        ci[p] = (max(lo, plo), min(hi, phi))
+        ci[p] = (float(max(lo, plo)), float(min(hi, phi)))
     D = np.diag(dv)
     return WaldIntervals(est, se, ci, D @ cov.covariance @ D, notes)

@@ -49,7 +49,8 @@ def row_layout(slip, sinkage, radius: float) -> np.ndarray:
     ['driving', 'braking_noroot', 'braking_noroot', 'braking_root']
     """
     slip = np.asarray(slip, dtype=float)
-    theta_f = np.arccos(1.0 - np.asarray(sinkage, dtype=float) / radius)
+    with np.errstate(invalid="ignore"):  # h outside (0, 2r) at a wild iterate: NaN
+        theta_f = np.arccos(1.0 - np.asarray(sinkage, dtype=float) / radius)
     root = braking_has_interior_zero(theta_f, np.minimum(slip, 0.0))
     return np.where(slip >= 0, "driving", np.where(root, "braking_root", "braking_noroot"))
 

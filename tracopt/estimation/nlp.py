@@ -60,7 +60,8 @@ from .setup import FitSetup
 #: cycle in its line search at the optimum. "Solved_To_Acceptable_Level" (3 iterations
 #: within 1e-6) counts as converged (:data:`RULE`); any other status is a failure.
 IPOPT_OPTIONS = optim.ipopt_options(1e-8, max_iter=300, bound_relax_factor=0.0,
-                                    acceptable_tol=1e-6, acceptable_iter=3)
+                                    acceptable_tol=1e-6, acceptable_iter=3,
+                                    casadi_show_eval_warnings=False)
 #: The success rule of :data:`tracopt.optim.CONVERGED` a fit uses.
 RULE = "acceptable"
 #: Times the layouts of the rows may be revised in one solve.
