@@ -102,12 +102,16 @@ class Comparison:
         Where it comes from: "replicates", "given" or "per-variant".
     signals : tuple of str
         The signals of AIC and BIC.
+    scatter : dict quantity -> float
+        The pooled scatter of the repeated runs of each measured quantity (data, not
+        residuals; for the figures).
     """
 
     variants: tuple
     sigma: dict
     sigma_source: str
     signals: tuple = field(default=COMMON_SIGNALS)
+    scatter: dict = field(default_factory=dict)
 
     def best(self, criterion: str = "bic") -> Variant | None:
         """The fitted variant with the least AIC or BIC."""
@@ -262,6 +266,7 @@ def compare_models(data: RigData, wheel: Wheel, soil: Soil, parameters, *, sinka
                 continue  # the term is in the base set already, or the data lack its side
             plans.append((m, combo, params))
     sigma, source = _common_sigma(data, wheel, noise, slip_tolerance)
+    signals = tuple(q for q in COMMON_SIGNALS if data.available(q))
     variants = []
     for i, (m, combo, params) in enumerate(plans):
         if progress is not None:
@@ -276,7 +281,9 @@ def compare_models(data: RigData, wheel: Wheel, soil: Soil, parameters, *, sinka
             variants.append(Variant(m, combo, params, error=str(exc).splitlines()[0]))
             continue
         variants.append(_scored(m, combo, params, fit, data, sigma))
-    return Comparison(tuple(variants), sigma, source)
+    scatter = _scatter(data, wheel, slip_tolerance, ("drawbar_pull", "torque", "sinkage",
+                                                      "load"))
+    return Comparison(tuple(variants), sigma, source, signals, scatter)
 
 
 def _applicable(data: RigData, model: str) -> bool:
@@ -315,24 +322,38 @@ def _residuals_for(residuals, model):
     return [q for q in residuals if q in ALLOWED_RESIDUALS[model]] or None
 
 
+def _scatter(data, wheel, tolerance, quantities) -> dict:
+    """The pooled scatter of the repeated runs of each of ``quantities`` in the data
+    (those without replicates left out; none for time samples of runs)."""
+    if data.run is not None:
+        return {}
+    radius = data.radius if data.radius is not None else np.full(len(data), np.nan)
+    width = data.width if data.width is not None else np.full(len(data), np.nan)
+    r = np.where(np.isnan(radius), wheel.radius, radius)
+    b = np.where(np.isnan(width), wheel.width, width)
+    keys = [r, b] + ([data.load] if data.load is not None else [])
+    groups = replicate_groups(data.slip, keys, tolerance)
+    out = {}
+    for q in quantities:
+        x = getattr(data, q)
+        if x is None:
+            continue
+        ok = np.isfinite(x)
+        ss, dof, _ = pure_error(x[ok], groups[ok])
+        if dof > 0 and ss > 0:
+            out[q] = math.sqrt(ss / dof)
+    return out
+
+
 def _common_sigma(data, wheel, noise, tolerance) -> tuple[dict, str]:
     """The noise level of each common signal for AIC and BIC, and its source."""
     signals = [q for q in COMMON_SIGNALS if data.available(q)]
     if isinstance(noise, dict) and all(q in noise for q in signals):
         return {q: float(noise[q]) for q in signals}, "given"
-    r = data.radius if data.radius is not None else np.full(len(data), wheel.radius)
-    b = data.width if data.width is not None else np.full(len(data), wheel.width)
-    keys = [r, b] + ([data.load] if data.load is not None else [])
-    groups = replicate_groups(data.slip, keys, tolerance)
-    out = {}
-    for q in signals:
-        x = getattr(data, q)
-        ok = np.isfinite(x)
-        ss, dof, _ = pure_error(x[ok], groups[ok])
-        if dof == 0 or not ss > 0 or data.run is not None:
-            return {}, "per-variant"
-        out[q] = math.sqrt(ss / dof)
-    return out, "replicates"
+    scatter = _scatter(data, wheel, tolerance, signals)
+    if all(q in scatter for q in signals):
+        return scatter, "replicates"
+    return {}, "per-variant"
 
 
 def _scored(model, combo, params, fit: FitResult, data, sigma: dict) -> Variant:

@@ -14,6 +14,8 @@ Both return a ``matplotlib.figure.Figure``; save it with
 
 from __future__ import annotations
 
+import textwrap
+
 import numpy as np
 
 from .analysis import RunAverages, average_runs
@@ -120,7 +122,9 @@ def residual_figure(fit: FitResult, title: str = ""):
     lof = fit.lack_of_fit
     test = (f"; lack of fit p = {lof.p_value:.2g}" if lof is not None and lof.available
             else "")
-    fig.suptitle(title or f"residuals of the fit ({est}{test})", fontsize=9)
+    width = max(60, int(22 * (4.2 * len(names) + 0.5)))  # characters that fit at 9 pt
+    fig.suptitle(title or textwrap.fill(f"residuals of the fit ({est}{test})", width),
+                 fontsize=9)
     return fig
 
 
@@ -156,6 +160,7 @@ def comparison_figure(comparison, title: str = ""):
     >>> [ax.get_ylabel() for ax in comparison_figure(cmp).axes]
     ['drawbar pull residual [N]']
     """
+    import matplotlib
     from matplotlib.figure import Figure
 
     fitted = [v for v in comparison.variants if v.fit is not None]
@@ -165,16 +170,15 @@ def comparison_figure(comparison, title: str = ""):
     names = names or ["drawbar_pull"]
     fig = Figure(figsize=(4.6 * len(names) + 1.5, 4.0), layout="constrained")
     axs = np.atleast_1d(fig.subplots(1, len(names)))
+    cmap = matplotlib.colormaps["viridis"]
     for ax, q in zip(axs, names):
         k = _SCALE.get(q, 1.0)
         unit = "mm" if q == "sinkage" else UNITS[q]
-        scatter = [v.fit.lack_of_fit.of(q).scatter for v in fitted
-                   if v.fit.lack_of_fit is not None and v.fit.lack_of_fit.of(q) is not None]
-        scatter = [x for x in scatter if np.isfinite(x)]
-        if scatter:
-            sd = float(np.median(scatter))
+        sd = comparison.scatter.get(q, np.nan)
+        if np.isfinite(sd):
             ax.axhspan(-2 * k * sd, 2 * k * sd, color="0.85", label="+-2 std of repeated runs")
         ax.axhline(0.0, color="k", lw=0.6)
+        colors = cmap(np.linspace(0.0, 1.0, max(len(fitted), 2)))
         for i, v in enumerate(fitted):
             if q not in v.fit.residuals:
                 continue
@@ -187,8 +191,8 @@ def comparison_figure(comparison, title: str = ""):
                     xs.append(float(np.mean(f.slip[sel])))
                     ys.append(k * float(np.mean(f.residuals[q][sel])))
             order = np.argsort(xs)
-            ax.plot(np.array(xs)[order], np.array(ys)[order], "o-", ms=3, lw=1,
-                    color=f"C{i % 10}", label=v.label)
+            ax.plot(np.array(xs)[order], np.array(ys)[order], "os^vD"[i % 5] + "-", ms=3,
+                    lw=1, color=colors[i], label=v.label)
         ax.set_xlabel("slip s [-]")
         ax.set_ylabel(f"{q.replace('_', ' ')} residual [{unit}]")
     handles, labels = axs[0].get_legend_handles_labels()

@@ -61,7 +61,7 @@ from .setup import FitSetup
 #: within 1e-6) counts as converged (:data:`RULE`); any other status is a failure.
 IPOPT_OPTIONS = optim.ipopt_options(1e-8, max_iter=300, bound_relax_factor=0.0,
                                     acceptable_tol=1e-6, acceptable_iter=3,
-                                    casadi_show_eval_warnings=False)
+                                    casadi_show_eval_warnings=False, casadi_calc_lam_p=False)
 #: The success rule of :data:`tracopt.optim.CONVERGED` a fit uses.
 RULE = "acceptable"
 #: Times the layouts of the rows may be revised in one solve.
