@@ -101,3 +101,42 @@ def test_skipped_rows_are_counted_in_the_summary(tmp_path):
     assert skipped == [[header + 4, "rail_force is not a number: 'oops'"]]
     assert res.summary["analysis"]["rows"] == 48  # nothing else lost
     assert "1 bad rows skipped" in res.text
+
+
+def _small_full_range_csv(tmp_path):
+    """Two repeats at six slips over [-0.6, 0.8], DP, load and sinkage, from dry sand."""
+    import numpy as np
+
+    import tracopt
+
+    wheel, soil = tracopt.Wheel(0.1, 0.1), tracopt.soils.get("dry-sand")
+    rng = np.random.default_rng(0)
+    s = np.repeat([-0.6, -0.2, 0.1, 0.3, 0.5, 0.8], 2)
+    h = tracopt.sinkage_for_load(wheel, soil, 40.0, s)
+    dp = tracopt.wheel_forces(wheel, soil, h, s).drawbar_pull + rng.normal(0, 0.3, s.size)
+    hmm = 1e3 * h + rng.normal(0, 0.2, s.size)
+    path = tmp_path / "rig.csv"
+    path.write_text("slip [-],drawbar_pull [N],load [N],sinkage [mm]\n" + "".join(
+        f"{float(a)!r},{float(b)!r},40,{float(c)!r}\n" for a, b, c in zip(s, dp, hmm)))
+    return path
+
+
+def test_cli_fit_compare_prints_one_table(tmp_path, capsys):
+    path = _small_full_range_csv(tmp_path)
+    args = ["fit", str(path), "--radius", "0.1", "--width", "0.1", "--fit", "friction_angle",
+            "--friction-angle", "31", "--starts", "1", "--compare"]
+    assert main(args + ["--out", str(tmp_path / "o")]) == 0
+    out = capsys.readouterr().out
+    head = next(ln for ln in out.splitlines() if "LOF p" in ln)
+    for col in ("phi [deg]", "rms DP [N]", "rms h [mm]", "LOF p", "AIC", "BIC"):
+        assert col in head
+    labels = ["measured", "measured + n(s)", "measured + c", "measured + n(s) + c", "load",
+              "load + n(s)", "slip-sinkage", "slip-sinkage + n(s) + c"]
+    rows = [ln.strip().split("  ")[0] for ln in out.splitlines()]
+    for label in labels:
+        assert label in rows
+    assert "least BIC:" in out
+    for name in ("comparison.csv", "comparison_residuals.png", "summary.json"):
+        assert (tmp_path / "o" / name).stat().st_size > 0
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert len(summary["comparison"]["rows"]) == 12

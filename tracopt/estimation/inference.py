@@ -151,7 +151,7 @@ def _profile_notes(st, p, pr: ProfileInterval, interval, notes, confidence) -> l
 
 def _tests(st, at, noise, k) -> tuple:
     """The lack-of-fit test and the tests against stated noise levels."""
-    residuals, groups, weights, stated = {}, {}, {}, {}
+    residuals, groups, weights, fit_weights, stated = {}, {}, {}, {}, {}
     for q in st.quantities:
         i = st.index[q]
         r = at.predictions[q].value[i] - st.measured[q][i]
@@ -159,13 +159,15 @@ def _tests(st, at, noise, k) -> tuple:
         if q in noise.per_row:
             weights[q] = 1.0 / noise.per_row[q][i]
         sd = noise.row_sigma(st, q)
+        fit_weights[q] = 1.0 / sd
         dof_q = i.size - k * i.size / st.count
         wr = r / sd
         stated[q] = (float(np.sqrt(np.mean(wr ** 2))),
                      stated_noise_test(float(wr @ wr), dof_q) if dof_q > 0 else math.nan)
     reason = ("the rows are time samples of runs (a 'run' column): the test needs one row "
               "per run; average the runs first" if st.time_samples else "")
-    return lack_of_fit(st.quantities, residuals, groups, k, weights, reason), stated
+    return lack_of_fit(st.quantities, residuals, groups, k, weights, reason,
+                       fit_weights), stated
 
 
 def _load_balance(st, best, vals) -> list:

@@ -140,6 +140,7 @@ class LeastSquaresNLP:
         self.modes = None
         self.fixed = {}
         self._solver = None
+        self._solvers = {}  # layout -> (solver, lbg, ubg): one nlpsol per layout
 
     def initial_sinkage(self, values: dict) -> np.ndarray:
         """h/r of the rows where the soil at ``values`` carries their loads (0.5 for a
@@ -152,18 +153,21 @@ class LeastSquaresNLP:
         load-balance rows on the sides of their switches, :func:`sinkage_ratio_bounds`)."""
         st = self.setup
         self.modes = np.asarray(modes)
-        z = ca.MX.sym("z", len(st.parameters))
-        w = ca.MX.sym("w", st.count)  # 1 / sigma_i of each measured value
-        y = ca.MX.sym("y", st.slip.size) if st.model == "load" else None  # h / r
-        val, h = self._values_and_sinkage(z, y)
-        Y = self._model(val, h)
-        g, lbg, ubg = self._constraints(val, h, Y)
-        nlp = {"x": z if y is None else ca.vertcat(z, y), "p": w,
-               "f": self._objective(w, h, Y), "g": ca.vertcat(*g) if g else ca.MX(0, 1)}
-        self._solver = ca.nlpsol("tracopt_fit", "ipopt", nlp, IPOPT_OPTIONS)
-        ylo, yhi = (sinkage_ratio_bounds(self.modes, self.switch, y0) if y is not None
+        key = tuple(self.modes.tolist())
+        if key not in self._solvers:  # the NLP depends on the layout only, not on y0
+            z = ca.MX.sym("z", len(st.parameters))
+            w = ca.MX.sym("w", st.count)  # 1 / sigma_i of each measured value
+            y = ca.MX.sym("y", st.slip.size) if st.model == "load" else None  # h / r
+            val, h = self._values_and_sinkage(z, y)
+            Y = self._model(val, h)
+            g, lbg, ubg = self._constraints(val, h, Y)
+            nlp = {"x": z if y is None else ca.vertcat(z, y), "p": w,
+                   "f": self._objective(w, h, Y), "g": ca.vertcat(*g) if g else ca.MX(0, 1)}
+            self._solvers[key] = (ca.nlpsol("tracopt_fit", "ipopt", nlp, IPOPT_OPTIONS),
+                                  lbg, ubg)
+        self._solver, self._lbg, self._ubg = self._solvers[key]
+        ylo, yhi = (sinkage_ratio_bounds(self.modes, self.switch, y0) if st.model == "load"
                     else ([], []))
-        self._lbg, self._ubg = lbg, ubg
         self._lbx, self._ubx = np.r_[st.z_lower, ylo], np.r_[st.z_upper, yhi]
 
     def _values_and_sinkage(self, z, y):

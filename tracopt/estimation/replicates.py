@@ -18,12 +18,14 @@ same prediction to every row of a group (load-balance and slip-sinkage sinkage) 
 two are the same; with the measured sinkage as an input, the predictions of one group
 differ with the measured h, and the residuals remove that part of the scatter.
 
-Several quantities (DP, T, h, Fz - W) are combined by weighting each with its own pure
-error, so that the combined test is a sum of per-quantity terms of equal scale; a
-quantity with per-row standard deviations is weighted row by row. The degrees of
-freedom of the k shared parameters are shared out over the quantities in proportion to
-their groups for the per-quantity tests (an approximation; the combined test is exact
-in that respect).
+Several quantities (DP, T, h, Fz - W) are combined with the weights of the fit
+(1 / sigma_i), the same in the numerator and the denominator, so that the combined F is
+a ratio of two independent weighted sums of squares whatever the sigma_i, exactly F
+distributed when the sigma_i are right up to one common factor. The per-quantity
+tests are unweighted (rows with per-row standard deviations weighted by them); the
+degrees of freedom of the k shared parameters are shared out over the quantities in
+proportion to their groups there (an approximation; the combined test is exact in that
+respect).
 
 References
 ----------
@@ -187,7 +189,7 @@ def pure_error(residuals, groups, weights=None) -> tuple[float, int, int]:
 
 
 def lack_of_fit(quantities, residuals: dict, groups: dict, k: int, weights: dict | None = None,
-                reason: str = "") -> LackOfFit:
+                reason: str = "", fit_weights: dict | None = None) -> LackOfFit:
     """The lack-of-fit test (module docstring).
 
     Parameters
@@ -204,6 +206,9 @@ def lack_of_fit(quantities, residuals: dict, groups: dict, k: int, weights: dict
         1 / per-row standard deviation, for quantities weighted row by row.
     reason : str
         If given, the test is not available for this reason (e.g. time samples).
+    fit_weights : dict quantity -> ndarray, optional
+        The fit's weights 1 / sigma_i of the values, for the combined test (default:
+        ``weights`` where given, else 1).
 
     Examples
     --------
@@ -218,6 +223,7 @@ def lack_of_fit(quantities, residuals: dict, groups: dict, k: int, weights: dict
     (True, True, True)
     """
     weights = weights or {}
+    fit_weights = fit_weights or weights
     per, total_groups = [], 0
     stats = {}
     for q in quantities:
@@ -226,11 +232,14 @@ def lack_of_fit(quantities, residuals: dict, groups: dict, k: int, weights: dict
         ss = float(((r if w is None else r * w) ** 2).sum())
         ss_pe, dof_pe, n_groups = pure_error(r, g, w)
         plain_pe, _, _ = pure_error(r, g)
-        stats[q] = (r, ss, ss_pe, dof_pe, n_groups, plain_pe)
+        wf = fit_weights.get(q)
+        ss_f = float(((r if wf is None else r * wf) ** 2).sum())
+        stats[q] = (r, ss, ss_pe, dof_pe, n_groups, plain_pe, ss_f, pure_error(r, g, wf)[0])
         total_groups += n_groups
-    ss_lof_w, dof_pe_all, groups_used = 0.0, 0, 0
+    ss_lof_all = ss_pe_all = 0.0
+    dof_pe_all = groups_used = 0
     for q in quantities:
-        r, ss, ss_pe, dof_pe, n_groups, plain_pe = stats[q]
+        r, ss, ss_pe, dof_pe, n_groups, plain_pe, ss_f, ss_pe_f = stats[q]
         rms = float(np.sqrt(np.mean(r ** 2))) if r.size else math.nan
         scatter = math.sqrt(plain_pe / dof_pe) if dof_pe > 0 else math.nan
         f = dof_lof = p = math.nan
@@ -239,7 +248,8 @@ def lack_of_fit(quantities, residuals: dict, groups: dict, k: int, weights: dict
             if dof_lof > 0:
                 f = max(ss - ss_pe, 0.0) / dof_lof / (ss_pe / dof_pe)
                 p = f_sf(f, dof_lof, dof_pe)
-            ss_lof_w += max(ss - ss_pe, 0.0) / (ss_pe / dof_pe)
+            ss_lof_all += max(ss_f - ss_pe_f, 0.0)
+            ss_pe_all += ss_pe_f
             dof_pe_all += dof_pe
             groups_used += n_groups
         per.append(QuantityFit(q, rms, scatter, dof_pe, n_groups,
@@ -254,7 +264,7 @@ def lack_of_fit(quantities, residuals: dict, groups: dict, k: int, weights: dict
         return LackOfFit(False, math.nan, math.nan, dof_pe_all, math.nan, tuple(per),
                          f"{groups_used} distinct experiments leave no degrees of freedom "
                          f"for a lack-of-fit test of {k} parameters")
-    f_all = ss_lof_w / dof_lof_all  # each quantity's pure error scaled to 1 per dof
+    f_all = (ss_lof_all / dof_lof_all) / (ss_pe_all / dof_pe_all)
     return LackOfFit(True, f_all, float(dof_lof_all), float(dof_pe_all),
                      f_sf(f_all, dof_lof_all, dof_pe_all), tuple(per))
 

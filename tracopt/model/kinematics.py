@@ -29,8 +29,8 @@ def slip_from_velocities(velocity, angular_velocity, radius):
         Forward velocity v of the axle, >= 0.
     angular_velocity : array_like [rad/s]
         Angular velocity omega of the wheel, >= 0 (not both zero).
-    radius : float [m]
-        Wheel radius r.
+    radius : float or array_like [m]
+        Wheel radius r > 0 (an array: one per element, broadcast).
 
     Returns
     -------
@@ -50,12 +50,16 @@ def slip_from_velocities(velocity, angular_velocity, radius):
     """
     v = np.asarray(velocity, dtype=float)
     w = np.asarray(angular_velocity, dtype=float)
-    if not (np.isscalar(radius) or np.ndim(radius) == 0) or not float(radius) > 0:
+    try:
+        r = np.asarray(radius, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"radius must be > 0 m, got {radius!r}") from None
+    if r.size == 0 or not (r > 0).all() or not np.isfinite(r).all():
         raise InputError(f"radius must be > 0 m, got {radius!r}")
     if (v < 0).any() or (w < 0).any():
         raise InputError("velocity and angular_velocity must be >= 0 (Eq. 3 is stated for "
                          f"forward motion), got min {v.min():g} m/s, {w.min():g} rad/s")
-    rw = float(radius) * w
+    rw = (float(r) if r.ndim == 0 else r) * w
     if ((v == 0) & (rw == 0)).any():
         raise InputError("velocity and angular_velocity are both 0 in some element: "
                          "slip undefined")
