@@ -38,6 +38,10 @@ Two back ends are provided:
 Conventions (``model.md``, equations 1--8)
 ------------------------------------------
 * ``theta_f = arccos(1 - h/r)``, evaluated as ``2 asin(sqrt(h / (2 r)))``.
+* slip-dependent sinkage exponent (Ding et al., 2011): ``n(s) = n + n_slip_driving s``
+  for ``s >= 0`` and ``n + n_slip_braking |s|`` for ``s < 0``; it replaces ``n``
+  everywhere below (both zero: the constant ``n`` of the paper, computed exactly as
+  before).
 * ``k = (k_c / b + k_phi) r**n``.
 * front (``theta_m <= theta <= theta_f``):
   ``sigma = k (cos(theta) - cos(theta_f))**n``;
@@ -415,7 +419,8 @@ def _forces_scipy(radius, width, n, k_mod, cohesion, tan_phi, K, sinkage, slip, 
 # ---------------------------------------------------------------------------
 
 
-def _forces_mpmath(radius, width, n, k_c, k_phi, cohesion, phi_deg, K, sinkage, slip, c1, c2):
+def _forces_mpmath(radius, width, n, k_c, k_phi, cohesion, phi_deg, K, sinkage, slip, c1, c2,
+                   n_slope=0.0):
     mp = mpmath.mp
     # float geometry only to place the (non-critical) boundary-layer points
     theta_f_d, theta_m_d = _geometry(radius, sinkage, c1, c2, slip)
@@ -425,8 +430,10 @@ def _forces_mpmath(radius, width, n, k_c, k_phi, cohesion, phi_deg, K, sinkage, 
 
     with mp.workdps(MPMATH_DPS + 15):
         mpf = mpmath.mpf
-        r, b, nn, K_ = mpf(radius), mpf(width), mpf(n), mpf(K)
+        r, b, K_ = mpf(radius), mpf(width), mpf(K)
         s = mpf(slip)
+        # n(s) = n + n_slope |s|, n_slope the driving or braking slope of the slip's sign
+        nn = mpf(n) + mpf(n_slope) * abs(s)
         c = mpf(cohesion)
         tan_phi = mpmath.tan(mpf(phi_deg) * mpmath.pi / 180)
         k_mod = (mpf(k_c) / b + mpf(k_phi)) * r ** nn
@@ -524,7 +531,8 @@ def _forces_mpmath(radius, width, n, k_c, k_phi, cohesion, phi_deg, K, sinkage, 
 
 
 def reference_forces(radius, width, n, k_c, k_phi, cohesion, friction_angle_deg, K, c1, c2,
-                     sinkage, slip, method="scipy"):
+                     sinkage, slip, method="scipy", *, n_slip_driving=0.0,
+                     n_slip_braking=0.0):
     """Reference drawbar pull, vertical force and torque of a rigid wheel.
 
     Parameters
@@ -550,6 +558,10 @@ def reference_forces(radius, width, n, k_c, k_phi, cohesion, friction_angle_deg,
         Slip ``s`` in ``[-1, 1]`` (negative: braking).
     method : {"scipy", "mpmath"}
         Back end, see the module docstring.
+    n_slip_driving, n_slip_braking : float
+        Slopes of the slip-dependent sinkage exponent (Ding et al., 2011):
+        ``n(s) = n + n_slip_driving s`` for ``s >= 0``, ``n + n_slip_braking |s|``
+        for ``s < 0``; ``n(s)`` must be positive. Default 0: the constant ``n``.
 
     Returns
     -------
@@ -568,16 +580,20 @@ def reference_forces(radius, width, n, k_c, k_phi, cohesion, friction_angle_deg,
     k_c, k_phi, cohesion = float(k_c), float(k_phi), float(cohesion)
     friction_angle_deg, K = float(friction_angle_deg), float(K)
     c1, c2, sinkage, slip = float(c1), float(c2), float(sinkage), float(slip)
+    slope = float(n_slip_driving) if slip >= 0.0 else float(n_slip_braking)
+    n_base = n
+    if slope != 0.0:  # n(s); with both slopes zero n is used exactly as given
+        n = n + slope * abs(slip)
     if not (width > 0 and K > 0 and n > 0):
-        raise ValueError("width, K and n must be positive")
+        raise ValueError("width, K and the sinkage exponent n(s) must be positive")
     if method == "scipy":
         k_mod = (k_c / width + k_phi) * radius**n
         tan_phi = math.tan(math.radians(friction_angle_deg))
         return _forces_scipy(radius, width, n, k_mod, cohesion, tan_phi, K, sinkage, slip,
                              c1, c2)
     if method == "mpmath":
-        return _forces_mpmath(radius, width, n, k_c, k_phi, cohesion, friction_angle_deg, K,
-                              sinkage, slip, c1, c2)
+        return _forces_mpmath(radius, width, n_base, k_c, k_phi, cohesion, friction_angle_deg,
+                              K, sinkage, slip, c1, c2, slope)
     raise ValueError(f"unknown method {method!r}")
 
 
@@ -602,7 +618,8 @@ def _x_minus_sin_np(x):
 
 
 def reference_forces_slips(radius, width, n, k_c, k_phi, cohesion, friction_angle_deg, K,
-                           c1, c2, sinkage, slips, epsrel=SLIPS_EPSREL):
+                           c1, c2, sinkage, slips, epsrel=SLIPS_EPSREL, *,
+                           n_slip_driving=0.0, n_slip_braking=0.0):
     """Reference drawbar pull and vertical force at many (sinkage, slip) states [N].
 
     The equations of :func:`reference_forces` (``model.md`` 1--8), evaluated for
@@ -614,6 +631,8 @@ def reference_forces_slips(radius, width, n, k_c, k_phi, cohesion, friction_angl
     end-point behaviour of ``sigma``, the shear boundary layers and, under braking, the
     kink of ``|j|`` by subdivision. Shares no code with tracopt; its agreement with
     :func:`reference_forces` is checked by tests/test_limits_random.py.
+    ``n_slip_driving``, ``n_slip_braking``: the slip-dependent exponent, as in
+    :func:`reference_forces` (one exponent per state).
 
     Returns
     -------
@@ -626,7 +645,9 @@ def reference_forces_slips(radius, width, n, k_c, k_phi, cohesion, friction_angl
                                    np.atleast_1d(np.asarray(slips, float)))
     h, slips = h.ravel(), slips.ravel()
     r, b = float(radius), float(width)
-    k_mod = (float(k_c) / b + float(k_phi)) * r ** float(n)
+    n_s = float(n) + np.where(slips >= 0.0, float(n_slip_driving) * slips,
+                              float(n_slip_braking) * np.abs(slips))
+    k_mod = (float(k_c) / b + float(k_phi)) * r**n_s
     tan_phi = math.tan(math.radians(float(friction_angle_deg)))
     theta_f = 2.0 * np.arcsin(np.sqrt(0.5 * h / r))
     theta_m = (float(c1) + float(c2) * slips) * theta_f
@@ -640,7 +661,7 @@ def reference_forces_slips(radius, width, n, k_c, k_phi, cohesion, friction_angl
         else:
             e = theta * (theta_f - theta_m) / theta_m
             base = 2.0 * np.sin(theta_f - 0.5 * e) * np.sin(0.5 * e)
-        sigma = k_mod * np.maximum(base, 0.0) ** float(n)
+        sigma = k_mod * np.maximum(base, 0.0) ** n_s
         d = theta_f - theta
         big_d = 2.0 * _x_minus_sin_np(0.5 * d) + 4.0 * np.sin(0.5 * d) * np.sin(
             0.25 * (theta_f + theta)) ** 2
@@ -673,7 +694,8 @@ def reference_forces_slips(radius, width, n, k_c, k_phi, cohesion, friction_angl
 # ---------------------------------------------------------------------------
 
 
-def brute_max_over_slip(params, sinkage, lo, hi, points=801, top=3, rounds=4, per_cell=17):
+def brute_max_over_slip(params, sinkage, lo, hi, points=801, top=3, rounds=4, per_cell=17,
+                        **n_slip):
     """max over s in [lo, hi] of the reference DP at one sinkage [m], by brute force.
 
     ``params`` = (radius, width, n, k_c, k_phi, cohesion, friction_angle_deg, K, c1, c2).
@@ -681,16 +703,17 @@ def brute_max_over_slip(params, sinkage, lo, hi, points=801, top=3, rounds=4, pe
     search in every cell next to the ``top`` best grid values, the cells at the ends of
     the interval included: ``rounds`` rounds of ``per_cell`` slips across each cell,
     each keeping the two sub-cells around the best; the best points are evaluated again
-    with :func:`reference_forces`. Returns (maximum, argmax).
+    with :func:`reference_forces`. ``n_slip``: ``n_slip_driving``, ``n_slip_braking``
+    (default 0). Returns (maximum, argmax).
     """
     import numpy as np
 
     if lo == hi:
-        return reference_forces(*params, sinkage, lo).drawbar_pull, lo
+        return reference_forces(*params, sinkage, lo, **n_slip).drawbar_pull, lo
     grid = np.linspace(lo, hi, points)
     if lo < 0.0 < hi:
         grid = np.unique(np.concatenate([grid, [0.0]]))
-    dp, _ = reference_forces_slips(*params, sinkage, grid, epsrel=1e-10)
+    dp, _ = reference_forces_slips(*params, sinkage, grid, epsrel=1e-10, **n_slip)
     best = np.argsort(dp)[::-1][:top]
     cells = set()
     for k in best:
@@ -701,14 +724,14 @@ def brute_max_over_slip(params, sinkage, lo, hi, points=801, top=3, rounds=4, pe
     t = np.linspace(0.0, 1.0, per_cell)
     for _ in range(rounds):
         xs = a[:, None] + (c - a)[:, None] * t[None, :]
-        vals, _ = reference_forces_slips(*params, sinkage, xs.ravel(), epsrel=1e-10)
+        vals, _ = reference_forces_slips(*params, sinkage, xs.ravel(), epsrel=1e-10, **n_slip)
         vals = vals.reshape(xs.shape)
         j = vals.argmax(axis=1)
         step = (c - a) / (per_cell - 1)
         mid = xs[np.arange(len(cells)), j]
         a, c = np.maximum(mid - step, a), np.minimum(mid + step, c)
     cand = list(mid) + [grid[k] for k in best]
-    vals = [reference_forces(*params, sinkage, float(x)).drawbar_pull for x in cand]
+    vals = [reference_forces(*params, sinkage, float(x), **n_slip).drawbar_pull for x in cand]
     k = int(np.argmax(vals))
     return float(vals[k]), float(cand[k])
 
@@ -764,7 +787,7 @@ def brute_first_equilibrium(params, load, slips, ratios=None):
     return np.where(has, x * r, np.nan)
 
 
-def brute_tractive_limit(params, lo, hi, ratios=None, tol=2e-11, points=801):
+def brute_tractive_limit(params, lo, hi, ratios=None, tol=2e-11, points=801, **n_slip):
     """The tractive limit over [lo, hi] of the reference, by brute force.
 
     max over slip (:func:`brute_max_over_slip`, 201 slips) on a scan of sinkage ratios,
@@ -778,7 +801,8 @@ def brute_tractive_limit(params, lo, hi, ratios=None, tol=2e-11, points=801):
     if ratios is None:
         ratios = np.concatenate([np.geomspace(1e-6, 0.01, 9), np.linspace(0.02, 0.98, 49),
                                  [0.995]])
-    m = np.array([brute_max_over_slip(params, x * r, lo, hi, points=201)[0] for x in ratios])
+    m = np.array([brute_max_over_slip(params, x * r, lo, hi, points=201, **n_slip)[0]
+                  for x in ratios])
     pos = np.flatnonzero(m >= 0)
     if pos.size == 0:
         return math.nan, "no-traction"
@@ -787,7 +811,7 @@ def brute_tractive_limit(params, lo, hi, ratios=None, tol=2e-11, points=801):
     a, b = ratios[pos[-1]], ratios[pos[-1] + 1]
     while b - a > tol:
         mid = 0.5 * (a + b)
-        if brute_max_over_slip(params, mid * r, lo, hi, points=points)[0] >= 0:
+        if brute_max_over_slip(params, mid * r, lo, hi, points=points, **n_slip)[0] >= 0:
             a = mid
         else:
             b = mid

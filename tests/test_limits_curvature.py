@@ -159,3 +159,87 @@ def test_braking_grid_finds_the_dense_maximum():
                          p[:, None, :])[0].max(axis=1)
         fz = np.abs(evaluate("forces", hr * r, 0.5, r, b, p)[1])
         assert np.all(res.value >= dense - 1e-9 * fz)
+
+
+# -- a slip-dependent sinkage exponent n(s) = n + n_slip s (issue 13) ----------------------
+
+
+def _with_n_slip(p, seed, column=8):
+    """Soil rows with a random n_slip (column 8 driving, 9 braking), n(+-1) in [0.2, 3]."""
+    rng = np.random.default_rng(seed)
+    q = p.copy()
+    q[:, column] = rng.uniform(np.maximum(0.2 - q[:, 0], -1.0), 3.0 - q[:, 0])
+    return q
+
+
+def test_bound_holds_with_a_slip_dependent_exponent():
+    # n(s) adds a front-region term and s-dependence everywhere (tracopt.limits.curvature)
+    s = np.linspace(0.0, 1.0, 41)
+    for seed in (1, 2):
+        p = _with_n_slip(P, seed)
+        d_ss = evaluate("dp_derivatives", (HR * R)[:, None], s[None, :], R[:, None],
+                        B[:, None], p[:, None, :])[5]
+        m = cv.slip_curvature_bound(HR[:, None], s[None, :], R[:, None], B[:, None],
+                                    p[:, None, :])
+        fz = np.abs(evaluate("forces", HR * R, 0.5, R, B, p)[1])[:, None]
+        assert np.all(d_ss <= m + 1e-9 * fz)
+
+
+def test_bound_with_n_slip_holds_for_reference_finite_differences():
+    eta = 1e-3
+    p = _with_n_slip(P, 3)
+    for k in range(4):
+        wheel = CASES[k][0]
+        params = (wheel.radius, wheel.width, p[k, 0], p[k, 1], p[k, 2], p[k, 3],
+                  np.degrees(p[k, 4]), p[k, 5], p[k, 6], p[k, 7])
+        h = HR[k] * wheel.radius
+        for s in (0.3, 0.7):
+            f = [reference_forces(*params, h, s + d, n_slip_driving=p[k, 8]).drawbar_pull
+                 for d in (-eta, 0.0, eta)]
+            fz = reference_forces(*params, h, s, n_slip_driving=p[k, 8]).vertical_force
+            second = (f[0] - 2 * f[1] + f[2]) / eta**2
+            m = float(cv.slip_curvature_bound(HR[k], s, wheel.radius, wheel.width, p[k]))
+            assert second <= m + 1e-5 * abs(fz), (k, s, second, m)
+
+
+def test_probe_slips_find_the_largest_bound_with_n_slip():
+    # PROBE_SLIPS slips against 401: the largest M over the interval, within 5 % (SAFETY
+    # is 1.25)
+    from tracopt.limits.slip import PROBE_SLIPS
+
+    p = _with_n_slip(P, 4)
+    m = cv.slip_curvature_bound(HR[:, None], np.linspace(0, 1, 401)[None, :], R[:, None],
+                                B[:, None], p[:, None, :]).max(axis=1)
+    mp = cv.slip_curvature_bound(HR[:, None], np.linspace(0, 1, PROBE_SLIPS)[None, :],
+                                 R[:, None], B[:, None], p[:, None, :]).max(axis=1)
+    pos = m > 0
+    assert np.all(mp[pos] >= 0.95 * m[pos])
+
+
+@pytest.mark.parametrize("lo,hi", [(0.0, 1.0), (-1.0, 1.0)])
+def test_branch_and_bound_with_n_slip_finds_the_dense_grid_maximum(lo, hi):
+    n = 60
+    p = _with_n_slip(_with_n_slip(P[:n], 5), 6, column=9)
+    res = maximise_over_slip(HR[:n], lo, hi, R[:n], B[:n], p)
+    assert res.proven.all()
+    s = np.linspace(lo, hi, 4001)
+    dense = evaluate("forces", (HR[:n] * R[:n])[:, None], s[None, :], R[:n, None],
+                     B[:n, None], p[:, None, :])[0].max(axis=1)
+    fz = np.abs(evaluate("forces", HR[:n] * R[:n], 0.5, R[:n], B[:n], p)[1])
+    assert np.all(res.value >= dense - 1e-9 * fz)
+
+
+@pytest.mark.slow
+def test_braking_grid_finds_the_dense_maximum_with_n_slip():
+    # BRAKING_SPACING with a braking slope n_slip_braking: 400 random wheels and soils
+    cases = draw_cases(400, seed=8)
+    r = np.array([w.radius for w, _ in cases])
+    b = np.array([w.width for w, _ in cases])
+    p = _with_n_slip(np.array([s.parameter_vector() for _, s in cases]), 9, column=9)
+    hr = np.random.default_rng(10).uniform(0.01, 0.99, r.size)
+    res = maximise_over_slip(hr, -1.0, 0.0, r, b, p)
+    s = np.linspace(-1.0, 0.0, 4001)
+    dense = evaluate("forces", (hr * r)[:, None], s[None, :], r[:, None], b[:, None],
+                     p[:, None, :])[0].max(axis=1)
+    fz = np.abs(evaluate("forces", hr * r, 0.5, r, b, p)[1])
+    assert np.all(res.value >= dense - 1e-9 * fz)

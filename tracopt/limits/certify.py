@@ -145,7 +145,7 @@ def certify(hr, s, lo, hi, r, b, P, tol=TOLERANCE) -> Certificate:
     """
     hr, s = np.atleast_1d(np.asarray(hr, float)), np.atleast_1d(np.asarray(s, float))
     n = hr.size
-    r, b, P = expand(r, n), expand(b, n), np.broadcast_to(np.asarray(P, float), (n, 8))
+    r, b, P = expand(r, n), expand(b, n), np.broadcast_to(np.asarray(P, float), (n, np.shape(P)[-1]))
     below = drawbar_pull(hr - tol, s, r, b, P)
     if lo == hi:
         above = drawbar_pull(hr + tol, s, r, b, P)
@@ -167,7 +167,7 @@ def settle(hr, s, lo, hi, r, b, P, hr_lo, hr_hi, restarts: int = RESTARTS):
     """
     hr, s = np.array(hr, float), np.array(s, float)
     n = hr.size
-    r, b, P = expand(r, n), expand(b, n), np.broadcast_to(np.asarray(P, float), (n, 8))
+    r, b, P = expand(r, n), expand(b, n), np.broadcast_to(np.asarray(P, float), (n, np.shape(P)[-1]))
     hr_lo, hr_hi = np.array(hr_lo, float), np.array(hr_hi, float)
     ok = np.zeros(n, bool)
     out_hr, out_s = np.full(n, np.nan), np.full(n, np.nan)
@@ -201,7 +201,7 @@ def confirm_no_limit(lo, hi, r, b, P):
     Returns (confirmed, slip of the witness): False where DP < 0 at every slip there.
     """
     n = np.size(r)
-    r, b, P = expand(r, n), expand(b, n), np.broadcast_to(np.asarray(P, float), (n, 8))
+    r, b, P = expand(r, n), expand(b, n), np.broadcast_to(np.asarray(P, float), (n, np.shape(P)[-1]))
     hr = np.full(n, MAX_RATIO)
     if lo == hi:
         dp = drawbar_pull(hr, np.full(n, lo), r, b, P)
@@ -222,7 +222,7 @@ def confirm_no_traction(lo, hi, r, b, P):
     witness DP >= 0 was found; the witness is NaN there.
     """
     n = np.size(r)
-    r, b, P = expand(r, n), expand(b, n), np.broadcast_to(np.asarray(P, float), (n, 8))
+    r, b, P = expand(r, n), expand(b, n), np.broadcast_to(np.asarray(P, float), (n, np.shape(P)[-1]))
     ratios = np.concatenate([LOW_RATIOS, SCAN_RATIOS])
     m = ratios.size
     rows = np.repeat(np.arange(n), m)

@@ -5,8 +5,10 @@ dtheta with tau = (c + sigma tan(phi)) g(j), g(j) = 1 - exp(-j/K) (Eq. 7) and, f
 driving slip 0 <= s <= 1, the shear displacement j = r [D + s (sin(theta_f) - sin(theta))]
 (Eq. 8, D = (theta_f - theta) - (sin(theta_f) - sin(theta)) >= 0): j is linear in s and
 g is concave in j, so the shear term is concave in s wherever sigma does not depend on s.
-Slip enters sigma only through theta_m = (c1 + c2 s) theta_f (Eq. 6), in the rear region
-0 <= theta < theta_m (Eq. 5, Wong and Reece's form [2]). Differentiating twice under the
+Slip enters sigma through theta_m = (c1 + c2 s) theta_f (Eq. 6), in the rear region
+0 <= theta < theta_m (Eq. 5, Wong and Reece's form [2]), and, with a slip-dependent
+sinkage exponent n(s) = n + n_slip_driving s ([3]), everywhere through
+sigma = (k_c/b + k_phi) h(theta)^n(s): then d ln(sigma)/ds gains n_slip_driving ln h. Differentiating twice under the
 integral (sigma is continuous at theta_m, so the moving break point adds one boundary
 term) and writing E = exp(-j/K), x = j_s / K:
 
@@ -23,10 +25,12 @@ theta_m. Hence
                                           - sigma_ss sin(theta) ] dtheta
                           + theta_m'^2 |sigma_u(theta_m)| sin(theta_m) },
 
-a bound that does not depend on K, on the cohesion or on the shear at all: the fast
+where, with n(s), the integral runs over the whole contact 0 <= theta <= theta_f (in
+the front region sigma_ss = sigma_s^2 / sigma = sigma (n_slip_driving ln h)^2): a bound
+that does not depend on K, on the cohesion or on the shear at all: the fast
 variation of DP with slip near s = 0 (on the scale K / r, where the issue's narrow
-peaks live) comes from the shear and is concave. With c2 = 0 the bound is <= 0: DP is
-then concave in s. The bound holds for the exact integrals; the compiled quadrature
+peaks live) comes from the shear and is concave. With c2 = 0 and a constant n the bound
+is <= 0: DP is then concave in s. The bound holds for the exact integrals; the compiled quadrature
 (~1e-9 relative) satisfies it to far within :data:`SAFETY` (tests/test_limits_curvature.py
 checks the compiled second derivative against it on random wheels and soils).
 
@@ -40,6 +44,9 @@ References
    Rigid Wheel on Loose Soil", 2012.
 .. [2] J. Y. Wong, A. R. Reece, "Prediction of rigid wheel performance based on the
    analysis of soil-wheel stresses, Part I", J. Terramechanics 4(1), 1967.
+.. [3] L. Ding, H. Gao, Z. Deng et al., "Experimental study and analysis on driving wheels'
+   performance for planetary exploration rovers moving in deformable soil",
+   J. Terramechanics 48(1), 2011 (the slip-dependent sinkage exponent).
 """
 
 from __future__ import annotations
@@ -70,8 +77,9 @@ def slip_curvature_bound(hr, s, r, b, P) -> np.ndarray:
     s : array_like
         Driving slip in [0, 1] (the bound does not hold for braking slips).
     r, b : array_like [m]
-    P : array_like, shape (..., 8)
-        Soil rows in :attr:`tracopt.Soil.parameter_names` order (phi in rad).
+    P : array_like, shape (..., 8) or (..., 10)
+        Soil rows in :attr:`tracopt.Soil.parameter_names` order (phi in rad); the
+        slip-dependent exponent n(s) = n + n_slip_driving s (column 8) is included.
 
     Returns
     -------
@@ -87,33 +95,46 @@ def slip_curvature_bound(hr, s, r, b, P) -> np.ndarray:
     (True, True)
     """
     P = np.asarray(P, float)
-    n, k_c, k_phi, phi, c1, c2 = (P[..., i] for i in (0, 1, 2, 4, 6, 7))
+    n0, k_c, k_phi, phi, c1, c2 = (P[..., i] for i in (0, 1, 2, 4, 6, 7))
     hr, s, r, b = (np.asarray(x, float) for x in (hr, s, r, b))
+    # n(s) = n + n_slip_driving s at driving slips (Soil, Ding et al. 2011); zero: the paper
+    n1 = P[..., 8] if P.shape[-1] > 8 else np.zeros_like(n0)
+    n = n0 + n1 * s
     tf = np.arccos(1.0 - hr)
     u = (c1 + c2 * s) * tf  # theta_m
     du = c2 * tf  # d theta_m / ds
     k = (k_c / b + k_phi) * r**n
-    tf_, u_, du_, k_, n_ = (np.asarray(x)[..., None] for x in (tf, u, du, k, n))
+    tf_, u_, du_, k_, n_, n1_, r_ = (np.asarray(x)[..., None] for x in (tf, u, du, k, n, n1, r))
+    tan_phi = np.tan(phi)[..., None]
     theta = u_ * _T**_MAP
     jac = u_ * (_MAP * 0.5) * _T ** (_MAP - 1) * _WEIGHTS
     e = theta * ((tf_ - u_) / u_)  # theta_f - psi, psi the mapped angle of the rear region
     sin_p, cos_p = np.sin(tf_ - e), np.cos(tf_ - e)
     C = 2.0 * np.sin(tf_ - 0.5 * e) * np.sin(0.5 * e)  # cos(psi) - cos(theta_f) > 0
-    c_n2 = np.exp((n_ - 2.0) * np.log(C))  # C^(n-2)
-    c_n1 = c_n2 * C
     psi_u = theta * (tf_ / u_**2)
     psi_uu = -2.0 * psi_u / u_
-    kn = k_ * n_ * du_**2
-    # sigma_ss and sigma_s^2 / sigma, with sigma = k C^n and d/ds = theta_m' d/d theta_m
-    sig_ss = kn * (((n_ - 1.0) * c_n2 * sin_p**2 - c_n1 * cos_p) * psi_u**2
-                   - c_n1 * sin_p * psi_uu)
-    sig_s2 = kn * n_ * c_n2 * sin_p**2 * psi_u**2
-    tan_phi = np.tan(phi)[..., None]
+    # sigma = k C^n = (k_c/b + k_phi) (r C)^n(s); with q = C_u / C (d/d theta_m at fixed
+    # theta) and L = ln(r C): d ln(sigma)/ds = a = n1 L + n q u', and
+    # sigma_ss = sigma (a^2 + a_s), a_s = 2 n1 q u' + n u'^2 dq/du, sigma_s^2/sigma = sigma a^2
+    sigma = k_ * np.exp(n_ * np.log(C))
+    q = -sin_p * psi_u / C
+    q_u = (-(cos_p * psi_u**2 + sin_p * psi_uu) * C - (sin_p * psi_u) ** 2) / C**2
+    a = n1_ * np.log(r_ * C) + n_ * q * du_
+    a_s = 2.0 * n1_ * q * du_ + n_ * du_**2 * q_u
+    sig_ss, sig_s2 = sigma * (a**2 + a_s), sigma * a**2
     integrand = tan_phi * np.cos(theta) * np.maximum(sig_ss, sig_s2) - sig_ss * np.sin(theta)
     rear = (integrand * jac).sum(axis=-1)
+    front = 0.0
+    if np.any(n1 != 0.0):  # the front region: sigma depends on s through n(s) only
+        gap = tf_ - u_
+        th = tf_ - gap * _T**_MAP
+        jf = gap * _MAP * _T ** (_MAP - 1) * 0.5 * _WEIGHTS
+        Cf = 2.0 * np.sin(0.5 * (tf_ + th)) * np.sin(0.5 * (tf_ - th))
+        sig_f = k_ * np.exp(n_ * np.log(Cf)) * (n1_ * np.log(r_ * Cf)) ** 2  # = sigma_ss
+        front = (sig_f * (tan_phi * np.cos(th) - np.sin(th)) * jf).sum(axis=-1)
     c_u = 2.0 * np.sin(0.5 * (tf + u)) * np.sin(0.5 * (tf - u))  # cos(theta_m) - cos(theta_f)
     boundary = du**2 * k * n * c_u ** (n - 1) * np.sin(u) ** 2 * tf / u
-    return r * b * (rear + boundary)
+    return r * b * (rear + front + boundary)
 
 
 def cell_curvature_bound(m_left, m_right) -> np.ndarray:

@@ -284,7 +284,7 @@ def _solve(r, b, soil, lo, hi) -> dict:
     """Critical loads of N wheels on one soil: arrays and per-problem details."""
     n = r.size
     soil = np.asarray(soil, float)
-    P = np.broadcast_to(soil, (n, 8))
+    P = np.broadcast_to(soil, (n, soil.shape[-1]))
     grid = _slip_points(lo, hi, P[:, 5] / r)
     g = grid.shape[1]
     col = np.repeat(np.arange(n), g)

@@ -16,7 +16,7 @@ def limit_solver(fixed_slip: bool, mode: str) -> ca.Function:
     """The limit NLP as an IPOPT ``casadi.Function`` (built once, reused).
 
     Variables x = [h/r] (fixed slip) or [h/r, s]; parameters
-    p = [r, b, soil(8), DP scale, s] (the last used for a fixed slip only);
+    p = [r, b, soil (len(SOIL_PARAMETERS)), DP scale, s] (the last used for a fixed slip only);
     maximise h/r subject to DP(h, s) / scale >= 0.
     """
     p = ca.SX.sym("p", 2 + len(SOIL_PARAMETERS) + 2)

@@ -1,7 +1,7 @@
 """DP on grids of (h/r, s) for arrays of wheel-soil problems, and the bracket of a limit.
 
 The vectorised building blocks of :mod:`tracopt.limits`: each function takes N
-problems as arrays of radius [m], width [m] and soil parameter rows (N, 8) in
+problems as arrays of radius [m], width [m] and soil parameter rows (N, 10) in
 :attr:`tracopt.Soil.parameter_names` order (SI, phi in rad).
 """
 

@@ -54,10 +54,20 @@ MAX_ROUNDS = 60
 #: Cells a problem may have open at once before it is declared unresolved.
 MAX_CELLS = 64
 
+#: Slips at which the curvature bound is evaluated over the driving part of an interval
+#: when the sinkage exponent depends on slip (n_slip_driving != 0): its largest value on
+#: them is within 5 % of its maximum over the interval on random wheels and soils
+#: (tests/test_limits_curvature.py), inside SAFETY.
+PROBE_SLIPS = 65
+
 #: Largest spacing of the starting grid at braking slips, which have no derived bound:
 #: with it the search found the maximum over [-1, 0] on 800 random wheels, soils and
 #: sinkages exactly as a 4001-slip grid did (docs/limits.md).
 BRAKING_SPACING = 0.025
+
+#: Braking slips, in units of K / r below s = 0, added to the starting grid when the
+#: sinkage exponent has a braking slope (n_slip_braking != 0).
+BRAKING_NEAR_ZERO = np.geomspace(0.0625, 16.0, 9)
 
 #: The slip just below 0 at which the braking side of s = 0 is evaluated (the model has
 #: a kink at s = 0: the braking and driving shear displacements differ in slope).
@@ -163,7 +173,7 @@ def maximise_over_slip(hr, lo, hi, r, b, P, *, threshold=None, atol=None,
         The slip interval (lo < hi).
     r, b : array_like [m]
         Radius and width per problem (or one value).
-    P : array_like, shape (N, 8) or (8,)
+    P : array_like, shape (N, 10) or (10,) (or 8 columns: no n(s))
         Soil rows (SI, phi in rad).
     threshold : array_like [N], optional
         Stop at a witness DP >= threshold, or prove DP < threshold everywhere.
@@ -201,6 +211,12 @@ def maximise_over_slip(hr, lo, hi, r, b, P, *, threshold=None, atol=None,
     if lo < 0.0 < hi:  # evaluate both sides of the kink at s = 0
         base = np.sort(np.concatenate([base, [BRAKING_ZERO]]))
     grid = np.broadcast_to(base, (n, base.size))
+    if lo < 0.0 and P.shape[-1] > 9 and np.any(P[:, 9] != 0.0):
+        # a braking slope of n(s) moves DP on the scale K / r just below s = 0, where the
+        # shear displacement also changes fast: slips there, geometrically spaced
+        near = -(P[:, 5] / r)[:, None] * BRAKING_NEAR_ZERO[None, :]
+        near = np.clip(near, lo, min(hi, 0.0))
+        grid = np.sort(np.concatenate([grid, near], axis=1), axis=1)
     if include is not None:
         extra = np.asarray(include, float).reshape(n, -1)
         extra = np.clip(np.where(np.isfinite(extra), extra, lo), lo, hi)
@@ -223,10 +239,14 @@ def maximise_over_slip(hr, lo, hi, r, b, P, *, threshold=None, atol=None,
         thr = np.broadcast_to(np.asarray(threshold, float), (n,)).astype(float)
         tol = np.zeros(n)
     # the curvature bound of each problem's driving cells: its larger value at the two
-    # ends of the driving part of the interval (see tracopt.limits.curvature)
+    # ends of the driving part of the interval (see tracopt.limits.curvature); with a
+    # slip-dependent exponent M(s) need not be largest at an end: the largest value on
+    # PROBE_SLIPS slips of that part
     m_row = np.zeros(n)
     if hi > 0.0:
-        probe = np.array([max(lo, 0.0), hi])
+        n_slip = P.shape[-1] > 8 and bool(np.any(np.asarray(P)[..., 8] != 0.0))
+        probe = (np.linspace(max(lo, 0.0), hi, PROBE_SLIPS) if n_slip
+                 else np.array([max(lo, 0.0), hi]))
         m_all = slip_curvature_bound(hr[:, None], probe[None, :], r[:, None], b[:, None],
                                      P[:, None, :])
         m_row = cell_curvature_bound(m_all.max(axis=1), m_all.max(axis=1))
@@ -357,7 +377,7 @@ def max_over_slip(hr, lo, hi, r, b, P, points: int = GRID_SLIPS, include=None):
         n = hr.size
         s = np.full(n, lo)
         dp = drawbar_pull_derivatives(hr, s, expand(r, n), expand(b, n),
-                                      np.broadcast_to(np.asarray(P, float), (n, 8)))[0]
+                                      np.broadcast_to(np.asarray(P, float), (n, np.shape(P)[-1])))[0]
         return dp, s
     res = maximise_over_slip(hr, lo, hi, r, b, P, points=points, include=include)
     return res.value, res.slip

@@ -37,6 +37,7 @@ References
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -69,6 +70,10 @@ def tractive_limit(wheel: Wheel, soil: Soil, slip=1.0, *, scan_slips: int = 33) 
         Slips of the bracketing scan over an interval, >= 2 (starts of IPOPT; the
         certificate has its own resolution).
 
+    An interval across s = 0 (lo < 0 < hi) is solved as its two sides [lo, 0] and
+    [0, hi], each smooth in slip, and the larger limit is returned (``details["sides"]``
+    has both): DP has a kink at s = 0 where its maximum over slip can sit.
+
     Returns
     -------
     LimitResult
@@ -96,6 +101,8 @@ def tractive_limit(wheel: Wheel, soil: Soil, slip=1.0, *, scan_slips: int = 33) 
         raise InputError("tractive_limit needs a tracopt.Wheel and a tracopt.Soil")
     count("scan_slips", scan_slips, 2)
     lo, hi = check_interval(slip)
+    if lo < 0.0 < hi:
+        return _both_sides(wheel, soil, lo, hi, scan_slips)
     p = soil.parameter_vector()
     r, b, P = np.array([wheel.radius]), np.array([wheel.width]), np.array([p])
     slips = slip_grid(lo, hi, scan_slips)
@@ -145,3 +152,38 @@ def tractive_limit(wheel: Wheel, soil: Soil, slip=1.0, *, scan_slips: int = 33) 
     hr_star = float(hr_p[0])
     return LimitResult(hr_star, float(s_p[0]), math.acos(1 - hr_star), "optimal", (lo, hi),
                        wheel.radius, len(starts), details)
+
+
+def _both_sides(wheel: Wheel, soil: Soil, lo: float, hi: float, scan_slips: int):
+    """The limit over [lo, hi] with lo < 0 < hi: the larger of the limits over [lo, 0]
+    and [0, hi].
+
+    DP has a kink at s = 0 (the braking and driving shear displacements, Eq. 8, and the
+    two slopes of n(s) differ), and its maximum over slip can sit on it; each side is
+    smooth, so each is solved and certified on its own. Beyond the larger limit DP < 0
+    on both sides, and at it the worst slip pulls: the union's limit, exactly. No limit
+    on one side makes none of the union; a side without traction leaves the other's;
+    a side that failed fails the union.
+    """
+    found, errors = [], []
+    for part in ((lo, 0.0), (0.0, hi)):
+        try:
+            found.append(tractive_limit(wheel, soil, part, scan_slips=scan_slips))
+        except TractiveLimitError as exc:
+            errors.append((part, exc))
+    for status in ("no-limit", "solver-failed", "not-certified"):
+        for (a, b), exc in errors:
+            if exc.status == status:
+                raise TractiveLimitError(f"over [{lo:g}, {hi:g}], on its side [{a:g}, {b:g}]: "
+                                         f"{exc}", status)
+    if not found:
+        raise TractiveLimitError(
+            f"no tractive limit: DP < 0 at every sinkage ratio in [{MIN_RATIO:g}, "
+            f"{MAX_RATIO:g}] and slip in [{lo:g}, {hi:g}]; the wheel never pulls",
+            "no-traction")
+    best = max(found, key=lambda res: (res.sinkage_ratio, res.slip))
+    sides = [{"slip_interval": res.slip_interval, "sinkage_ratio": res.sinkage_ratio,
+              "slip": res.slip} for res in found]
+    return dataclasses.replace(best, slip_interval=(lo, hi),
+                               starts=sum(res.starts for res in found),
+                               details={**best.details, "sides": sides})
