@@ -18,8 +18,12 @@ import math
 
 import numpy as np
 import pytest
-from reference import brute_max_over_slip, brute_tractive_limit, reference_forces
-from reference import reference_forces_slips
+from reference import (
+    brute_max_over_slip,
+    brute_tractive_limit,
+    reference_forces,
+    reference_forces_slips,
+)
 from test_limits_random import draw_cases, params_of
 
 import tracopt
