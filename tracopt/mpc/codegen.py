@@ -30,8 +30,12 @@ import casadi as ca
 import numpy as np
 
 from ..common.errors import InputError
+from ..model.contact import contact_forces
+from ..model.kinematics import regularised_slip
+from ..model.soil import Soil
 from ..numeric.compile import compiled
-from .dynamics import prediction_function
+from . import forcetable
+from .dynamics import clipped_sinkage, rates
 from .integrator import rk4
 from .layout import NP, NX, PARAMETERS, layout
 from .ocp import (
@@ -62,6 +66,7 @@ def linearisation_function(settings: OCPSettings) -> ca.Function:
     >>> f.name_out(), f.size_out("Jg")
     (['R', 'JR', 'g', 'Jg'], (17, 15))
     """
+    quadrature_only(settings, "the reference linearisation")
     ocp = discretise(settings)
     R, g = ocp.residuals, ocp.g
     return ca.Function(f"tracopt_mpc_lin_{_tag(settings)}", [ocp.w, ocp.p],
@@ -85,6 +90,7 @@ def qp_function(settings: OCPSettings) -> ca.Function:
     >>> qp.name_out(), qp.size_out("A")
     (['P', 'q', 'A', 'b', 'G', 'h'], (9, 15))
     """
+    quadrature_only(settings, "the reference QP")
     ocp = discretise(settings)
     lay = ocp.layout
     R, g = ocp.residuals, ocp.g
@@ -236,7 +242,10 @@ def qp_nonzeros_function(settings: OCPSettings) -> ca.Function:
     """The uncompiled ``(w, p) -> (P, q, G, h, A, b)`` of :func:`qp_assembly_function` at w.
 
     One call for the whole horizon: the interval Jacobian (:func:`interval_jacobian_function`)
-    mapped over the N stages, then the SX assembly. Generated as one C file.
+    mapped over the N stages, then the SX assembly. Generated as one C file. With
+    ``settings.prediction_forces == "table"`` a third input ``tab``, the force table of
+    the soil (:func:`tracopt.mpc.forcetable.table_function`), and the N tabulated
+    intervals called one by one (a map would copy the table N times).
 
     Examples
     --------
@@ -244,12 +253,42 @@ def qp_nonzeros_function(settings: OCPSettings) -> ca.Function:
     >>> qp = qp_nonzeros_function(OCPSettings(horizon=2))
     >>> qp.name_out(), qp.size_out("P")
     (['P', 'q', 'G', 'h', 'A', 'b'], (15, 15))
+    >>> qp_nonzeros_function(OCPSettings(horizon=2, prediction_forces="table")).name_in()
+    ['w', 'p', 'tab']
     """
     lay = layout(settings)
     w, p = ca.MX.sym("w", lay.n_w), ca.MX.sym("p", NP)
-    outs = qp_assembly_function(settings)(w, p, *_mapped_intervals(settings, w, p))
+    assemble = qp_assembly_function(settings)
+    names_out = ["P", "q", "G", "h", "A", "b"]
+    if settings.prediction_forces == "table":
+        tab = ca.MX.sym("tab", forcetable.table_layout(settings.dynamics).size)
+        X, U, _ = stage_matrices(settings, w)
+        step = interval_jacobian_function(settings)
+        calls = [step(X[:, k], U[k], p[PARAMETERS.external_force], tab)
+                 for k in range(settings.horizon)]
+        outs = assemble(w, p, *(ca.horzcat(*[c[i] for c in calls]) for i in range(3)))
+        return ca.Function(f"tracopt_mpc_qpnz_{_tag(settings)}", [w, p, tab], outs,
+                           ["w", "p", "tab"], names_out)
+    outs = assemble(w, p, *_mapped_intervals(settings, w, p))
     return ca.Function(f"tracopt_mpc_qpnz_{_tag(settings)}", [w, p], outs,
-                       ["w", "p"], ["P", "q", "G", "h", "A", "b"])
+                       ["w", "p"], names_out)
+
+
+def table_function(settings: OCPSettings) -> ca.Function:
+    """The uncompiled ``soil -> tab`` of the prediction forces (table mode).
+
+    :func:`tracopt.mpc.forcetable.table_function` for the settings' dynamics and
+    quadrature.
+    """
+    return forcetable.table_function(settings.dynamics, settings.quadrature)
+
+
+def quadrature_only(settings: OCPSettings, what: str) -> None:
+    """InputError unless the prediction evaluates its forces by quadrature."""
+    if settings.prediction_forces != "quadrature":
+        raise InputError(f"{what} needs prediction_forces='quadrature', got "
+                         f"{settings.prediction_forces!r} (the tabulated forces serve the "
+                         f"RTI and the exported C controller)")
 
 
 @cache
@@ -274,6 +313,7 @@ def nlp_functions(settings: OCPSettings) -> dict:
     >>> sorted(nlp_functions(OCPSettings(horizon=2)))
     ['f', 'g', 'grad_f', 'hess_exact', 'hess_lag', 'jac_g']
     """
+    quadrature_only(settings, "the NMPC's NLP")
     ocp, lay = discretise(settings), layout(settings)
     cw = linear_cost_weights(settings)
     w, p = ca.MX.sym("x", lay.n_w), ca.MX.sym("p", NP)
@@ -335,9 +375,44 @@ def values_function(settings: OCPSettings) -> ca.Function:
     >>> values_function(OCPSettings(horizon=2)).size_out("g")
     (17, 1)
     """
+    quadrature_only(settings, "the reference values")
     ocp = discretise(settings)
     return ca.Function(f"tracopt_mpc_val_{_tag(settings)}", [ocp.w, ocp.p],
                        [ocp.residuals, ocp.g], ["w", "p"], ["R", "g"])
+
+
+def _rates_jacobian(settings: OCPSettings) -> ca.Function:
+    """SX ``(x, u, f_ext, soil) -> (xdot, d xdot / d(x, u))`` of the prediction model.
+
+    Structured: the forces depend on the state only through (h, s) (the clipped
+    sinkage and the driving-branch slip of :func:`tracopt.mpc.dynamics.prediction_rates`),
+    so their Jacobian is taken with respect to (h, s) only (two directions through the
+    force graph, common subexpressions merged) and chained with the small Jacobians of
+    (h, s)(x) and of the rates given the forces. The same values as CasADi's Jacobian
+    of the rates (tested to rounding), 28 % fewer instructions.
+    """
+    dyn, quad = settings.dynamics, settings.quadrature
+    n_soil = len(Soil.parameter_names)
+    x, u, fe, soil = ca.SX.sym("x", NX), ca.SX.sym("u"), ca.SX.sym("f_ext"), ca.SX.sym("soil", n_soil)
+    h, s = ca.SX.sym("h"), ca.SX.sym("s")
+    out = contact_forces(h, s, dyn.radius, dyn.wheel.width, [soil[i] for i in range(n_soil)],
+                         mode="driving", quadrature=quad)
+    names = ("drawbar_pull", "torque") + (("vertical_force",) if dyn.sinkage_model == "load"
+                                          else ())
+    F = ca.vertcat(*(out[n] for n in names))
+    forces = ca.Function("forces", [h, s, soil], ca.cse([F, ca.jacobian(F, ca.vertcat(h, s))]))
+    hs = ca.vertcat(clipped_sinkage(dyn, x[2]),
+                    ca.fmax(regularised_slip(x[0], x[1], dyn.radius, dyn.speed_epsilon), 0.0))
+    Fs = ca.SX.sym("F", F.numel())
+    xdot = rates(dyn, x, u, fe, (Fs[0], Fs[1], Fs[2] if F.numel() > 2 else 0.0))
+    outer = ca.Function("outer", [x, u, fe, Fs],
+                        [xdot, ca.jacobian(xdot, ca.vertcat(x, u)), ca.jacobian(xdot, Fs), hs,
+                         ca.jacobian(hs, x)])
+    _, _, _, hs_x, _ = outer(x, u, fe, Fs)
+    Fv, dF = forces(hs_x[0], hs_x[1], soil)
+    k, dk, dkF, _, dhs = outer(x, u, fe, Fv)
+    J = dk + ca.horzcat(ca.mtimes([dkF, dF, dhs]), ca.SX.zeros(NX, 1))
+    return ca.Function("tracopt_mpc_rates_jac", [x, u, fe, soil], [k, J])
 
 
 @cache
@@ -349,8 +424,13 @@ def interval_jacobian_function(settings: OCPSettings) -> ca.Function:
     chain rule: the state and its sensitivity S = dx/d(x, u) integrated together as
     one matrix (x, S) by :func:`tracopt.mpc.integrator.rk4`, with rates
     (f, df/d(x, u) [S; du/d(x, u)]) (the RK4 scheme's own sensitivity equations)
-    and the Jacobian of the model rates at each stage: 25 % fewer instructions than
-    CasADi's Jacobian of the whole interval, same values to rounding (tested).
+    and the structured Jacobian of the model rates at each stage
+    (:func:`_rates_jacobian`): 14322 instructions against 26531 for CasADi's Jacobian
+    of the whole interval, same values to rounding (tested).
+
+    With ``settings.prediction_forces == "table"`` the tabulated interval
+    ``(x, u, f_ext, tab) -> (x_next, A, B)`` of
+    :func:`tracopt.mpc.forcetable.interval_jacobian_function` (MX).
 
     Examples
     --------
@@ -359,13 +439,11 @@ def interval_jacobian_function(settings: OCPSettings) -> ca.Function:
     >>> f.name_out(), f.size_out("A")
     (['xf', 'A', 'B'], (3, 3))
     """
-    rates = prediction_function(settings.dynamics, settings.quadrature)
+    if settings.prediction_forces == "table":
+        return forcetable.interval_jacobian_function(settings)
+    rates_jac = _rates_jacobian(settings)
     x, u = ca.SX.sym("x", NX), ca.SX.sym("u")
-    fe, soil = ca.SX.sym("f_ext"), ca.SX.sym("soil", rates.size1_in(3))
-    xs = ca.SX.sym("xs", NX)
-    k = rates(xs, u, fe, soil)
-    rates_jac = ca.Function("tracopt_mpc_rates_jac", [xs, u, fe, soil],
-                            [k, ca.jacobian(k, ca.vertcat(xs, u))])
+    fe, soil = ca.SX.sym("f_ext"), ca.SX.sym("soil", rates_jac.size1_in(3))
     du = ca.horzcat(ca.DM.zeros(1, NX), ca.DM.ones(1, 1))  # d u / d(x, u)
 
     def variational(z):
@@ -394,6 +472,7 @@ def interval_hessian_function(settings: OCPSettings) -> ca.Function:
     >>> interval_hessian_function(OCPSettings()).size_out("H")
     (4, 4)
     """
+    quadrature_only(settings, "the interval Hessian")
     f = interval_function(settings)
     x, u = ca.SX.sym("x", NX), ca.SX.sym("u")
     fe, soil, mu = ca.SX.sym("f_ext"), ca.SX.sym("soil", f.size1_in(3)), ca.SX.sym("mu", NX)
@@ -414,8 +493,8 @@ def _tag(settings: OCPSettings) -> str:
 def generated(settings: OCPSettings, which: str = "linearisation") -> ca.Function:
     """Compiled (generated C) version of one of the functions of this module.
 
-    ``which``: "linearisation", "qp", "qp-nonzeros", "values", "interval", or
-    "nlp:<name>" with <name> a key of :func:`nlp_functions` (f, g, grad_f, jac_g,
+    ``which``: "linearisation", "qp", "qp-nonzeros", "values", "interval", "table"
+    (the force table of the soil, table mode), or "nlp:<name>" with <name> a key of :func:`nlp_functions` (f, g, grad_f, jac_g,
     hess_lag, hess_exact). Compiled once per machine and cached on disk; the SX/MX
     function is returned, with a RuntimeWarning, where no C compiler is available.
 
@@ -442,6 +521,8 @@ def generated(settings: OCPSettings, which: str = "linearisation") -> ca.Functio
         return compiled(fn, derivatives=(fn.reverse(1),) if which in ("nlp:f", "nlp:g") else ())
     if which == "qp-nonzeros":
         return compiled(qp_nonzeros_function(settings))
-    raise InputError("which must be 'linearisation', 'qp', 'qp-nonzeros', 'values' or "
-                     "'interval', "
+    if which == "table":
+        return compiled(table_function(settings))
+    raise InputError("which must be 'linearisation', 'qp', 'qp-nonzeros', 'values', "
+                     "'interval', 'table' or 'nlp:<name>', "
                      f"got {which!r}")

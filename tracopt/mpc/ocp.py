@@ -73,7 +73,10 @@ __all__ = ["CONSTRAINT_BLOCKS", "NE", "NP", "NU", "NX", "PARAMETERS", "Discretis
            "OCPSettings", "ParameterLayout", "constraint_bounds", "constraint_shift_index",
            "constraints_and_residuals", "discretise", "initial_guess", "interval_function",
            "layout", "linear_cost_weights", "parameters", "shift", "shift_index",
-           "shift_multipliers", "stage_matrices"]
+           "shift_multipliers", "stage_matrices", "PREDICTION_FORCES"]
+
+#: Force models of the prediction (:attr:`OCPSettings.prediction_forces`).
+PREDICTION_FORCES = ("quadrature", "table")
 
 
 @dataclass(frozen=True)
@@ -104,6 +107,12 @@ class OCPSettings:
         rho_1, rho_2 of the slack penalty.
     quadrature : QuadratureOptions
         Quadrature of the prediction model.
+    prediction_forces : {"quadrature", "table"}
+        How the prediction model gets its contact forces: "quadrature" (default)
+        evaluates the contact integrals with ``quadrature`` at every stage; "table"
+        interpolates them from a bicubic table of the same forces over (theta_f, s),
+        built once per soil (:mod:`tracopt.mpc.forcetable`; the RTI and the exported
+        C controller).
 
     Examples
     --------
@@ -128,8 +137,13 @@ class OCPSettings:
     slack_l1: float = 1000.0
     slack_l2: float = 1000.0
     quadrature: QuadratureOptions = PREDICTION_QUADRATURE
+    prediction_forces: str = "quadrature"
 
     def __post_init__(self):
+        if self.prediction_forces not in PREDICTION_FORCES:
+            raise InputError(f"prediction_forces must be one of "
+                             f"{', '.join(repr(f) for f in PREDICTION_FORCES)}, "
+                             f"got {self.prediction_forces!r}")
         if isinstance(self.horizon, bool) or not isinstance(self.horizon, int) or self.horizon < 1:
             raise InputError(f"horizon must be an integer >= 1, got {self.horizon!r}")
         if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) \

@@ -14,12 +14,12 @@ the QP), and the Gauss–Newton QP in the step d = w - w_bar = D z (D: variable 
 is assembled in the generated C code (:func:`tracopt.mpc.codegen.qp_nonzeros_function`)
 straight into preallocated arrays of fixed sparsity, and solved by OSQP, warm started
 with the previous step shifted; the new plan is w_bar + D z. Two QP back ends
-(``qp_backend``): ``"qpsolvers"`` (default) calls ``qpsolvers.solve_problem`` with
-the QP as (P, q, G, h, A, b), primal warm start (``initvals``), which sets up a new
-``osqp.OSQP`` each step; ``"osqp"`` (:class:`PersistentOSQP`) is the embedded use of
-OSQP: one solver set up once for the fixed sparsity, then per step only the new
+(``qp_backend``): ``"osqp"`` (default, :class:`PersistentOSQP`) is the embedded use
+of OSQP: one solver set up once for the fixed sparsity, then per step only the new
 numbers (``update``), the shifted primal *and* dual solution (``warm_start``) and
-``solve``. One QP per step,
+``solve``; ``"qpsolvers"`` calls ``qpsolvers.solve_problem`` with the QP as
+(P, q, G, h, A, b), primal warm start (``initvals``), which sets up a new
+``osqp.OSQP`` each step. One QP per step,
 no line search (Diehl, Bock, Schlöder, "A real-time iteration scheme for nonlinear
 optimization in optimal feedback control", SIAM J. Control Optim. 43, 2005). Repeated
 at a fixed state (``shift_guess=False``) the iteration is an SQP method that converges
@@ -47,17 +47,20 @@ from .codegen import (
     generated,
     qp_inequality_rows,
     qp_nonzeros_function,
+    table_function,
     variable_scale,
 )
 from .layout import NP, PARAMETERS, constraint_shift_index, initial_guess, layout, shift_index
 from .ocp import OCPSettings, discretise
 from .step import StepResult, fallback_torque
 
-__all__ = ["OSQP_OPTIONS", "QP_BACKENDS", "REGULARISATION", "RTI", "PersistentOSQP",
-           "solver_exceptions"]
+__all__ = ["DEFAULT_QP_BACKEND", "OSQP_OPTIONS", "QP_BACKENDS", "REGULARISATION", "RTI",
+           "PersistentOSQP", "solver_exceptions"]
 
 #: QP back ends of :class:`RTI`.
 QP_BACKENDS = ("qpsolvers", "osqp")
+#: The default QP back end: the persistent OSQP solver (:class:`PersistentOSQP`).
+DEFAULT_QP_BACKEND = "osqp"
 
 #: OSQP settings of the closed loop (forwarded by qpsolvers, or the setup settings of
 #: :class:`PersistentOSQP`). Tolerances 1e-4 in the
@@ -256,11 +259,11 @@ class RTI:
     Parameters
     ----------
     settings : OCPSettings
-    qp_backend : {"qpsolvers", "osqp"}
-        "qpsolvers" (default): ``qpsolvers.solve_problem`` per step (a new OSQP solver
-        each step, primal warm start); "osqp": one persistent OSQP solver
+    qp_backend : {"osqp", "qpsolvers"}
+        "osqp" (default, :data:`DEFAULT_QP_BACKEND`): one persistent OSQP solver
         (:class:`PersistentOSQP`), updated with the new numbers each step and
-        warm-started primal and dual.
+        warm-started primal and dual; "qpsolvers": ``qpsolvers.solve_problem`` per step
+        (a new OSQP solver each step, primal warm start).
     osqp_options : dict, optional
         Overrides of :data:`OSQP_OPTIONS` (e.g. ``max_iter`` to force a failure).
     compiled : bool
@@ -295,7 +298,7 @@ class RTI:
 
     name = "rti"
 
-    def __init__(self, settings: OCPSettings, *, qp_backend: str = "qpsolvers",
+    def __init__(self, settings: OCPSettings, *, qp_backend: str = DEFAULT_QP_BACKEND,
                  osqp_options: dict | None = None, compiled: bool = True):
         if qp_backend not in QP_BACKENDS:
             raise InputError(f"qp_backend must be one of {', '.join(QP_BACKENDS)}, "
@@ -345,6 +348,12 @@ class RTI:
                               ("h", qp.hb[n_b:-1])):
                 self._buffer.set_res(names.index(key), memoryview(view))
         self._soil = self._soil_vector = None
+        self._table = None
+        if settings.prediction_forces == "table":
+            #: soil -> force table (table mode), generated C (or the CasADi function)
+            self._table = generated(settings, "table") if compiled else table_function(settings)
+            self._tab = np.zeros(self._table.size1_out(0))
+            self._buffer.set_arg(2, memoryview(self._tab))
         self.reset()
 
     def reset(self):
@@ -361,12 +370,25 @@ class RTI:
         p[at.torque], p[at.speed_reference] = u_prev, v_ref
         p[at.external_force], p[at.bound] = f_ext, bound
         if soil is not self._soil:
-            self._soil, self._soil_vector = soil, np.asarray(soil.parameter_vector(), float)
+            vector = np.asarray(soil.parameter_vector(), float)
+            if self._table is not None and (self._soil_vector is None
+                                            or not np.array_equal(vector, self._soil_vector)):
+                self._tab[:] = np.asarray(self._table(vector)).ravel()  # a soil change
+            self._soil, self._soil_vector = soil, vector
         p[at.soil] = self._soil_vector
 
-    def step(self, x, u_prev, v_ref, f_ext, soil, bound, *, shift_guess: bool = True
-             ) -> StepResult:
+    def step(self, x, u_prev, v_ref, f_ext, soil, bound, *, shift_guess: bool = True,
+             guess=None) -> StepResult:
         """One RTI step at state ``x`` (arguments as :meth:`tracopt.mpc.nmpc.NMPC.step`).
+
+        With ``prediction_forces="table"`` a soil with other parameter values than the
+        previous step's rebuilds the force table first (part of this step's time).
+
+        Parameters
+        ----------
+        guess : array (n_w,), optional
+            The linearisation point w_bar of this step, instead of the previous plan
+            (shifted with ``shift_guess``) or, without a plan, the held state and input.
 
         Returns
         -------
@@ -384,7 +406,11 @@ class RTI:
         st, lay = self.settings, self._lay
         t0 = time.perf_counter()
         self._parameters(x, u_prev, v_ref, f_ext, soil, bound)
-        if self._w is None:
+        if guess is not None:
+            w_bar = np.array(guess, float)
+            if w_bar.shape != (lay.n_w,):
+                raise InputError(f"guess must have {lay.n_w} entries, got shape {w_bar.shape}")
+        elif self._w is None:
             w_bar = initial_guess(st, x, u_prev)
         else:
             w_bar = self._w[self._shift] if shift_guess else self._w.copy()
