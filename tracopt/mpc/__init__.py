@@ -10,6 +10,11 @@ Model -> OCP -> solvers -> simulation:
 * :mod:`~tracopt.mpc.nmpc` (IPOPT), :mod:`~tracopt.mpc.rti` (real-time iteration, OSQP
   via qpsolvers or one persistent OSQP solver), :mod:`~tracopt.mpc.codegen` (generated C code),
   :mod:`~tracopt.mpc.baselines` (constant torque, PI slip control);
+* :mod:`~tracopt.mpc.forcetable`: the tabulated prediction forces
+  (``OCPSettings(prediction_forces="table")``);
+* :mod:`~tracopt.mpc.export` (:func:`export_c`): the RTI controller as a self-contained C
+  project; :mod:`~tracopt.mpc.ccontroller` (:class:`CController`): that C controller
+  run from Python;
 * :mod:`~tracopt.mpc.simulate`: closed loop against a higher-fidelity plant;
 * :mod:`~tracopt.app.kinds.mpc`: the ``mpc`` kind of ``tracopt run``.
 
@@ -17,12 +22,15 @@ See docs/mpc.md.
 """
 
 from .baselines import ConstantTorque, SlipPI
+from .ccontroller import CController
 from .dynamics import WheelDynamics
+from .export import ExportResult, export_c
 from .nmpc import NMPC
 from .ocp import OCPSettings
 from .rti import RTI
 from .simulate import ClosedLoopResult, Scenario, simulate, sinkage_limit
 from .step import StepResult
 
-__all__ = ["NMPC", "RTI", "ClosedLoopResult", "ConstantTorque", "OCPSettings", "Scenario",
-           "SlipPI", "StepResult", "WheelDynamics", "simulate", "sinkage_limit"]
+__all__ = ["NMPC", "RTI", "CController", "ClosedLoopResult", "ConstantTorque", "ExportResult",
+           "OCPSettings", "Scenario", "SlipPI", "StepResult", "WheelDynamics", "export_c",
+           "simulate", "sinkage_limit"]

@@ -288,22 +288,27 @@ def _plant_parts(dyn: WheelDynamics):
 
 
 @cache
-def _plant_forces() -> tuple:
-    """Compiled accurate force functions: the driving branch and the general model."""
+def _plant_forces(symbolic: bool = False) -> tuple:
+    """Accurate force functions: the driving branch and the general model.
+
+    Compiled, or with ``symbolic`` the SX functions themselves (for code generation).
+    """
     from ..model.contact import force_function
     from ..numeric.compile import compiled
 
+    if symbolic:
+        return force_function("driving"), force_function("general")
     return compiled(force_function("driving")), compiled(force_function("general"))
 
 
 @cache
-def _plant_force_switch(dyn: WheelDynamics) -> ca.Function:
+def _plant_force_switch(dyn: WheelDynamics, symbolic: bool = False) -> ca.Function:
     """MX function (h, s, soil) -> (DP, T, Fz): driving branch for s >= 0, else general.
 
     A short-circuiting ``if_else`` on the function's own inputs, so that only one
     compiled branch is evaluated per call.
     """
-    drive, general = _plant_forces()
+    drive, general = _plant_forces(symbolic)
     h, s = ca.MX.sym("h"), ca.MX.sym("s")
     p = ca.MX.sym("soil", N_SOIL)
     r, b = dyn.radius, dyn.wheel.width
@@ -314,27 +319,31 @@ def _plant_force_switch(dyn: WheelDynamics) -> ca.Function:
     return ca.Function("tracopt_mpc_plant_forces", [h, s, p], [pick])
 
 
-def plant_rates_mx(dyn: WheelDynamics, x, torque, external_force, soil):
+def plant_rates_mx(dyn: WheelDynamics, x, torque, external_force, soil, *,
+                   symbolic: bool = False):
     """Plant rates as MX calls: the accurate default quadrature, driving or general model.
 
     The compiled force functions of :func:`tracopt.model.contact.force_function` (the
-    driving branch for s >= 0, the general model otherwise), then :func:`rates`.
-    ``x`` (nx,), ``torque``, ``external_force`` and ``soil`` (n_soil,) are MX; returns
-    MX (nx,).
+    driving branch for s >= 0, the general model otherwise; with ``symbolic`` the SX
+    functions, for code generation), then :func:`rates`. ``x`` (nx,), ``torque``,
+    ``external_force`` and ``soil`` (n_soil,) are MX; returns MX (nx,).
     """
     state, rhs = _plant_parts(dyn)
     s, h = state(x)
-    f = _plant_force_switch(dyn)(h, s, soil)
+    f = _plant_force_switch(dyn, symbolic)(h, s, soil)
     return rhs(x, torque, external_force, f[0], f[1], f[2])
 
 
 @cache
-def plant_step_function(dyn: WheelDynamics, dt: float, substeps: int) -> ca.Function:
+def plant_step_function(dyn: WheelDynamics, dt: float, substeps: int, *,
+                        symbolic: bool = False) -> ca.Function:
     """``casadi.Function`` (x[nx], u, f_ext, soil[n_soil]) -> x after ``dt`` [s] of the plant.
 
     :func:`tracopt.mpc.integrator.rk4` with ``substeps`` steps on the accurate model
     (:func:`plant_rates_mx`); the input is held constant over ``dt`` (zero-order hold).
-    Cached per (dyn, dt, substeps).
+    Cached per (dyn, dt, substeps). With ``symbolic`` the force functions are the SX
+    ones instead of their compiled libraries: the same function, for code generation
+    (the C plant of the exported demo, :func:`tracopt.mpc.export_c`).
 
     Examples
     --------
@@ -350,7 +359,7 @@ def plant_step_function(dyn: WheelDynamics, dt: float, substeps: int) -> ca.Func
     x0 = ca.MX.sym("x", len(STATES))
     u, f = ca.MX.sym("u"), ca.MX.sym("f_ext")
     p = ca.MX.sym("soil", N_SOIL)
-    x = rk4(lambda x: plant_rates_mx(dyn, x, u, f, p), x0, dt, substeps)
+    x = rk4(lambda x: plant_rates_mx(dyn, x, u, f, p, symbolic=symbolic), x0, dt, substeps)
     return ca.Function("tracopt_mpc_plant", [x0, u, f, p], [x], ["x", "u", "f_ext", "soil"], ["xf"])
 
 

@@ -339,27 +339,68 @@ def interval_function(settings) -> ca.Function:
                        ["x", "u", "f_ext", "tab"], ["xf"])
 
 
+def _recorded_rk4(settings):
+    """The RK4 scheme of :func:`tracopt.mpc.integrator.rk4` on Z = (x, S), stage by stage.
+
+    rk4 runs once on SX symbols with a rates callback that records each stage's
+    argument Z_i and returns a fresh symbol K_i (its rates): the stage arguments and the
+    result as SX expressions of x and K_1, K_2, ... (the scheme itself stays rk4's).
+    """
+    x = ca.SX.sym("x", NX)
+    z0 = ca.horzcat(x, ca.DM.eye(NX), ca.DM.zeros(NX, 1))
+    args, ks = [], []
+
+    def record(z):
+        args.append(z)
+        ks.append(ca.SX.sym(f"K{len(ks)}", NX, NX + 2))
+        return ks[-1]
+
+    z = rk4(record, z0, settings.dt, settings.substeps)
+    return x, args, ks, z
+
+
 @cache
 def interval_jacobian_function(settings) -> ca.Function:
     """MX ``(x, u, f_ext, tab) -> (x_next, A, B)``: the tabulated interval and its Jacobians.
 
     As :func:`tracopt.mpc.codegen.interval_jacobian_function`: the state and its
-    sensitivity S = dx/d(x, u) integrated together as one matrix by
-    :func:`tracopt.mpc.integrator.rk4`, with rates (f, J [S; du/d(x, u)]).
+    sensitivity S = dx/d(x, u) integrated together as one matrix Z = (x, S) by
+    :func:`tracopt.mpc.integrator.rk4`, with rates (f, J [S; du/d(x, u)]). Each RK4
+    stage is one SX function (the stage's rates and their Jacobian from the tabulated
+    forces, then the cell of the next stage's argument), the MX graph between them
+    only the gathers of the cells' data from ``tab`` (no arithmetic in MX).
     """
     dyn, lay = settings.dynamics, table_layout(settings.dynamics)
+    xs, args, ks, zn = _recorded_rk4(settings)
+    us, fes = ca.SX.sym("u"), ca.SX.sym("f_ext")
+    cell, data = ca.SX.sym("cell", 2), ca.SX.sym("data", 16 * len(lay.forces))
+    du = ca.DM([[0.0] * NX + [1.0]])
+    stages = []
+    zs = ca.SX.sym("z", NX)  # a stage's state, for the Jacobian of the rates there
+    xdot = rates(dyn, zs, us, fes, table_forces(dyn, zs, cell, data))
+    rates_jac = ca.Function("rates_jac", [zs, us, fes, cell, data],
+                            [xdot, ca.jacobian(xdot, ca.vertcat(zs, us))])
+    for i, zi in enumerate(args):
+        kz, Jz = rates_jac(zi[:, 0], us, fes, cell, data)
+        k = ca.horzcat(kz, ca.mtimes(Jz, ca.vertcat(zi[:, 1:], du)))
+        outs = [k]
+        if i + 1 < len(args):  # the cell of the next stage's argument
+            nxt = ca.substitute(args[i + 1], ks[i], k)
+            outs += list(_cell(dyn, *_state_units(dyn, nxt[:, 0])))
+        stages.append(ca.Function(f"tracopt_mpc_table_stage{i}",
+                                  [xs, *ks[:i], us, fes, cell, data], ca.cse(outs)))
+    final = ca.Function("tracopt_mpc_table_final", [xs, *ks], [zn[:, 0], zn[:, 1:1 + NX],
+                                                                zn[:, 1 + NX]])
     x, u, fe = ca.MX.sym("x", NX), ca.MX.sym("u"), ca.MX.sym("f_ext")
     tab = ca.MX.sym("tab", lay.size)
-    du = ca.DM([[0.0] * NX + [1.0]])
-
-    def variational(zz):
-        k, J = table_rates(dyn, zz[:, 0], u, fe, tab, jacobian=True)
-        return ca.horzcat(k, ca.mtimes(J, ca.vertcat(zz[:, 1:], du)))
-
-    z0 = ca.horzcat(x, ca.DM.eye(NX), ca.DM.zeros(NX, 1))
-    z = rk4(variational, z0, settings.dt, settings.substeps)
-    return ca.Function("tracopt_mpc_table_intjac", [x, u, fe, tab],
-                       [z[:, 0], z[:, 1:1 + NX], z[:, 1 + NX]],
+    c, index = locate_function(dyn)(x)
+    kv = []
+    for stage in stages:
+        out = stage.call([x, *kv, u, fe, c, tab[index]])
+        kv.append(out[0])
+        if len(out) > 1:
+            c, index = out[1], out[2]
+    return ca.Function("tracopt_mpc_table_intjac", [x, u, fe, tab], final(x, *kv),
                        ["x", "u", "f_ext", "tab"], ["xf", "A", "B"])
 
 

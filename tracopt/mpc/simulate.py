@@ -239,6 +239,21 @@ def initial_state(settings: OCPSettings, scenario: Scenario) -> np.ndarray:
     return np.array([v0, w0, h0])
 
 
+def initial_torque(settings: OCPSettings, scenario: Scenario) -> float:
+    """The input u_prev of a run's first step [N m]: what holds the initial spin.
+
+    The resisting torque T of the plant's soil at :func:`initial_state`, clipped to the
+    torque bounds.
+    """
+    from ..numeric.forces import wheel_forces
+
+    dyn = settings.dynamics
+    x = initial_state(settings, scenario)
+    s0 = state_slip(dyn, [x])[0]
+    torque = wheel_forces(dyn.wheel, scenario.plant_soil(scenario.soil), x[2], s0).torque
+    return float(np.clip(torque, settings.torque_min, settings.torque_max))
+
+
 def simulate(controller, scenario: Scenario, *, progress=None) -> ClosedLoopResult:
     """Run ``controller`` in closed loop on ``scenario``.
 
@@ -283,13 +298,7 @@ def simulate(controller, scenario: Scenario, *, progress=None) -> ClosedLoopResu
     xs = [x]
     us, lims, bounds, forces, times, statuses = [], [], [], [], [], []
     failures = 0
-    u = 0.0
-    # the initial torque: what holds the initial spin (T at the initial state)
-    from ..numeric.forces import wheel_forces
-
-    s0 = state_slip(dyn, [x])[0]
-    u = float(np.clip(wheel_forces(dyn.wheel, scenario.plant_soil(scenario.soil), x[2], s0).torque,
-                      st.torque_min, st.torque_max))
+    u = initial_torque(st, scenario)
     for k in range(n):
         t = k * st.dt
         true_soil = scenario.soil_at(t)

@@ -1,0 +1,599 @@
+/* Condensed dense QP and Mehrotra predictor-corrector interior point; see tracopt_dqp.h.
+ * C99, no heap, no static state. */
+#include "tracopt_dqp.h"
+
+#include <math.h>
+#include <string.h>
+
+#define NU TRACOPT_DQP_NU
+#define NX TRACOPT_DQP_NX
+#define NE TRACOPT_DQP_NE
+#define NI TRACOPT_DQP_NI
+#define NB TRACOPT_MPC_NB
+#define NM TRACOPT_MPC_NM
+#define NW TRACOPT_MPC_NW
+#define BIG TRACOPT_DQP_INFINITY
+#define MAXN (NM > NW ? NM : NW)
+
+enum { STATE = 0, TORQUE = 1, SLACK = 2 };
+enum { DENSE = 0, SHORT = 1, BOUND = 2 };
+
+static int kinds_and_rows(tracopt_dqp *q) {
+  int i, r, k, c, cnt[MAXN];
+  for (i = 0; i < NW; ++i) q->kind[i] = -1;
+  for (i = 0; i < NX; ++i) { q->kind[tracopt_mpc_x_index[i]] = STATE; q->pos[tracopt_mpc_x_index[i]] = i; }
+  for (i = 0; i < NU; ++i) { q->kind[tracopt_mpc_u_index[i]] = TORQUE; q->pos[tracopt_mpc_u_index[i]] = i; }
+  for (i = 0; i < NE; ++i) { q->kind[tracopt_mpc_e_index[i]] = SLACK; q->pos[tracopt_mpc_e_index[i]] = i; }
+  for (i = 0; i < NW; ++i)
+    if (q->kind[i] < 0) return 1;
+  if (NB != NX) return 1;
+  memset(cnt, 0, sizeof cnt);
+  for (k = 0; k < TRACOPT_MPC_NNZ_M; ++k) cnt[tracopt_mpc_m_rowind[k]]++;
+  q->rowptr[0] = 0;
+  for (r = 0; r < NM; ++r) q->rowptr[r + 1] = q->rowptr[r] + cnt[r];
+  memset(cnt, 0, sizeof cnt);
+  for (c = 0; c < NW; ++c)
+    for (k = tracopt_mpc_m_colptr[c]; k < tracopt_mpc_m_colptr[c + 1]; ++k) {
+      r = tracopt_mpc_m_rowind[k];
+      q->rcol[q->rowptr[r] + cnt[r]] = c;
+      q->ridx[q->rowptr[r] + cnt[r]] = k;
+      cnt[r]++;
+    }
+  return 0;
+}
+
+/* equalities: row r defines the state of position r from earlier states and torques */
+static int equalities(tracopt_dqp *q) {
+  int r, k, c, i, j;
+  for (r = 0; r < NB; ++r) {
+    int hi = 0;
+    q->pivot[r] = -1;
+    for (k = q->rowptr[r]; k < q->rowptr[r + 1]; ++k) {
+      c = q->rcol[k];
+      if (q->kind[c] == STATE && q->pos[c] == r) {
+        q->pivot[r] = q->ridx[k];
+      } else if (q->kind[c] == STATE) {
+        if (q->pos[c] > r) return 1;
+        if (q->hi_x[q->pos[c]] > hi) hi = q->hi_x[q->pos[c]];
+      } else if (q->kind[c] == TORQUE) {
+        if (q->pos[c] + 1 > hi) hi = q->pos[c] + 1;
+      } else {
+        return 1;
+      }
+    }
+    if (q->pivot[r] < 0) return 1;
+    q->hi_x[r] = hi;
+  }
+  for (i = 0; i < NX; ++i) {  /* the states by increasing hi_x (insertion, stable) */
+    j = i;
+    while (j > 0 && q->hi_x[q->xorder[j - 1]] > q->hi_x[i]) { q->xorder[j] = q->xorder[j - 1]; --j; }
+    q->xorder[j] = i;
+  }
+  for (k = 0; k < NX; ++k) q->xrank[q->xorder[k]] = k;
+  for (j = 0, k = 0; j < NU; ++j) {
+    while (k < NX && q->hi_x[q->xorder[k]] <= j) ++k;
+    q->xstart[j] = k;
+  }
+  return 0;
+}
+
+/* inequalities: kinds, the groups of dense rows (by increasing hi) */
+static int inequalities(tracopt_dqp *q) {
+  int r, k, c, j, g, ri, first[NE], order[NI], hi_of[NI];
+  for (j = 0; j < NE; ++j) { first[j] = -1; q->slack_group[j] = -1; }
+  q->ng = 0;
+  for (r = NB; r < NM; ++r) {
+    int hi = 0, torques = 0, states = 0;
+    ri = r - NB;
+    q->row_slack[ri] = -1;
+    q->row_group[ri] = -1;
+    q->sj[ri][0] = q->sj[ri][1] = -1;
+    for (k = q->rowptr[r]; k < q->rowptr[r + 1]; ++k) {
+      c = q->rcol[k];
+      if (q->kind[c] == STATE) {
+        states++;
+        if (q->hi_x[q->pos[c]] > hi) hi = q->hi_x[q->pos[c]];
+      } else if (q->kind[c] == TORQUE) {
+        if (torques < 2) q->sj[ri][torques] = q->pos[c];
+        torques++;
+        if (q->pos[c] + 1 > hi) hi = q->pos[c] + 1;
+      } else {
+        if (q->row_slack[ri] >= 0) return 1;  /* two slacks in a row */
+        q->row_slack[ri] = q->pos[c];
+      }
+    }
+    hi_of[ri] = hi;
+    if (states == 0 && torques == 0) {
+      if (q->row_slack[ri] < 0) return 1;  /* a row without variables */
+      q->row_kind[ri] = BOUND;
+    } else if (states == 0 && torques <= 2 && q->row_slack[ri] < 0) {
+      q->row_kind[ri] = SHORT;
+      if (q->sj[ri][1] < 0) q->sj[ri][1] = q->sj[ri][0];  /* coefficient 0 (condense) */
+    } else {
+      q->row_kind[ri] = DENSE;
+      j = q->row_slack[ri];
+      if (j >= 0 && first[j] >= 0) {  /* the second row of the slack's group */
+        g = first[j];
+        if (q->g_row[g][1] >= 0 || hi_of[q->g_row[g][0]] != hi) return 1;
+        q->g_row[g][1] = ri;
+      } else {
+        g = q->ng++;
+        q->g_row[g][0] = ri;
+        q->g_row[g][1] = -1;
+        q->g_slack[g] = j;
+        q->g_hi[g] = hi;
+        if (j >= 0) first[j] = g;
+      }
+    }
+  }
+  /* the groups by increasing hi (insertion, stable), then the maps */
+  for (g = 0; g < q->ng; ++g) {
+    j = g;
+    while (j > 0 && q->g_hi[order[j - 1]] > q->g_hi[g]) { order[j] = order[j - 1]; --j; }
+    order[j] = g;
+  }
+  {
+    int hi[NI], rows[NI][2], slack[NI];
+    for (g = 0; g < q->ng; ++g) {
+      hi[g] = q->g_hi[order[g]];
+      rows[g][0] = q->g_row[order[g]][0];
+      rows[g][1] = q->g_row[order[g]][1];
+      slack[g] = q->g_slack[order[g]];
+    }
+    for (g = 0; g < q->ng; ++g) {
+      q->g_hi[g] = hi[g];
+      q->g_row[g][0] = rows[g][0];
+      q->g_row[g][1] = rows[g][1];
+      q->g_slack[g] = slack[g];
+      q->row_group[rows[g][0]] = g;
+      if (rows[g][1] >= 0) q->row_group[rows[g][1]] = g;
+      if (slack[g] >= 0) q->slack_group[slack[g]] = g;
+    }
+  }
+  for (j = 0, g = 0; j < NU; ++j) {
+    while (g < q->ng && q->g_hi[g] <= j) ++g;
+    q->gstart[j] = g;
+  }
+  return 0;
+}
+
+/* P by rows of the X, U variables (both triangles); slacks on the diagonal only */
+static int hessian_rows(tracopt_dqp *q) {
+  int j, k, c, r, a, cnt[NW];
+  for (j = 0; j < NE; ++j) q->he_idx[j] = -1;
+  memset(cnt, 0, sizeof cnt);
+  for (c = 0; c < NW; ++c)
+    for (k = tracopt_mpc_p_colptr[c]; k < tracopt_mpc_p_colptr[c + 1]; ++k) {
+      r = tracopt_mpc_p_rowind[k];
+      if (r > c) return 1;  /* not the upper triangle */
+      if (q->kind[r] == SLACK || q->kind[c] == SLACK) {
+        if (r != c) return 1;
+        q->he_idx[q->pos[c]] = k;
+        continue;
+      }
+      cnt[r]++;
+      if (r != c) cnt[c]++;
+    }
+  q->prow[0] = 0;
+  for (a = 0; a < NW; ++a) q->prow[a + 1] = q->prow[a] + cnt[a];
+  memset(cnt, 0, sizeof cnt);
+  for (c = 0; c < NW; ++c)
+    for (k = tracopt_mpc_p_colptr[c]; k < tracopt_mpc_p_colptr[c + 1]; ++k) {
+      r = tracopt_mpc_p_rowind[k];
+      if (q->kind[r] == SLACK || q->kind[c] == SLACK) continue;
+      q->pcol[q->prow[r] + cnt[r]] = c;
+      q->pidx[q->prow[r] + cnt[r]++] = k;
+      if (r != c) {
+        q->pcol[q->prow[c] + cnt[c]] = r;
+        q->pidx[q->prow[c] + cnt[c]++] = k;
+      }
+    }
+  return 0;
+}
+
+int tracopt_dqp_init(tracopt_dqp *q) {
+  memset(q, 0, sizeof *q);
+  if (kinds_and_rows(q) || equalities(q) || inequalities(q) || hessian_rows(q))
+    return TRACOPT_DQP_BAD_STRUCTURE;
+  return TRACOPT_DQP_SOLVED;
+}
+
+int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, const double *Mx,
+                         const double *l, const double *u) {
+  int r, k, c, i, j, a;
+  double y[NU], tx[NX];
+  /* 1. states: z_X = s + T z_U by forward substitution on the equality rows */
+  for (r = 0; r < NB; ++r) {
+    double piv = Mx[q->pivot[r]], acc = l[r], inv;
+    double *Tr = q->T[r];
+    const int hr = q->hi_x[r];
+    if (!(fabs(piv) > 0)) return TRACOPT_DQP_NUMERICAL;
+    for (j = 0; j < hr; ++j) Tr[j] = 0;
+    for (k = q->rowptr[r]; k < q->rowptr[r + 1]; ++k) {
+      const double v = Mx[q->ridx[k]];
+      if (q->ridx[k] == q->pivot[r]) continue;
+      c = q->rcol[k];
+      if (q->kind[c] == STATE) {
+        const int p = q->pos[c], hp = q->hi_x[p];
+        const double *Tp = q->T[p];
+        acc -= v * q->s[p];
+        for (j = 0; j < hp; ++j) Tr[j] -= v * Tp[j];
+      } else {
+        Tr[q->pos[c]] -= v;
+      }
+    }
+    inv = 1.0 / piv;
+    q->s[r] = acc * inv;
+    for (j = 0; j < hr; ++j) Tr[j] *= inv;
+  }
+  /* 2. cost: H = E'PE (lower triangle), g = E't with t = P [s; 0] + q. The torque rows
+   * of E'PE directly, the state rows as TT'YT with Y = (P E) by rows of the states */
+  memset(q->H, 0, sizeof q->H);
+  memset(q->g, 0, sizeof q->g);
+  for (a = 0; a < NW; ++a) {
+    int len = 0;
+    double ta;
+    if (q->kind[a] == SLACK) continue;
+    ta = qv[a];
+    for (j = 0; j < NU; ++j) y[j] = 0;
+    for (k = q->prow[a]; k < q->prow[a + 1]; ++k) {  /* y = (P E)_a, ta = t_a */
+      const double v = Px[q->pidx[k]];
+      c = q->pcol[k];
+      if (q->kind[c] == STATE) {
+        const int p = q->pos[c], hp = q->hi_x[p];
+        const double *Tp = q->T[p];
+        ta += v * q->s[p];
+        for (j = 0; j < hp; ++j) y[j] += v * Tp[j];
+        if (hp > len) len = hp;
+      } else {
+        y[q->pos[c]] += v;
+        if (q->pos[c] + 1 > len) len = q->pos[c] + 1;
+      }
+    }
+    if (q->kind[a] == STATE) {
+      const int p = q->pos[a], hp = q->hi_x[p], kk = q->xrank[p];
+      for (j = 0; j < hp; ++j) q->YT[j][kk] = y[j];
+      tx[kk] = ta;
+    } else {
+      const int p = q->pos[a];
+      const int m = p < len - 1 ? p : len - 1;
+      q->g[p] += ta;
+      for (j = 0; j <= m; ++j) q->H[p][j] += y[j];
+    }
+  }
+  for (k = 0; k < NX; ++k) {
+    const int p = q->xorder[k], hp = q->hi_x[p];
+    for (j = 0; j < hp; ++j) q->TT[j][k] = q->T[p][j];
+  }
+  for (i = 0; i < NU; ++i) {
+    const int k0 = q->xstart[i];
+    const double *ti = q->TT[i];
+    double gi = 0;
+    for (k = k0; k < NX; ++k) gi += ti[k] * tx[k];
+    q->g[i] += gi;
+    for (j = 0; j <= i; ++j) {
+      const double *yj = q->YT[j];
+      double h = 0;
+      for (k = k0; k < NX; ++k) h += ti[k] * yj[k];
+      q->H[i][j] += h;
+    }
+  }
+  for (j = 0; j < NE; ++j) {
+    q->He[j] = q->he_idx[j] >= 0 ? Px[q->he_idx[j]] : 0;
+    q->ge[j] = qv[tracopt_mpc_e_index[j]];
+  }
+  /* 3. inequality rows: C_r = M_rX T + M_rU, bounds shifted by M_rX s; the sides */
+  q->n_sides = 0;
+  for (r = NB; r < NM; ++r) {
+    const int ri = r - NB, kind = q->row_kind[ri], gr = q->row_group[ri];
+    double off = 0;
+    q->ce[ri] = 0;
+    if (kind == DENSE) {
+      const int hi = q->g_hi[gr];
+      for (j = 0; j < hi; ++j) y[j] = 0;
+      for (k = q->rowptr[r]; k < q->rowptr[r + 1]; ++k) {
+        const double v = Mx[q->ridx[k]];
+        c = q->rcol[k];
+        if (q->kind[c] == STATE) {
+          const int p = q->pos[c], hp = q->hi_x[p];
+          const double *Tp = q->T[p];
+          off += v * q->s[p];
+          for (j = 0; j < hp; ++j) y[j] += v * Tp[j];
+        } else if (q->kind[c] == TORQUE) {
+          y[q->pos[c]] += v;
+        } else {
+          q->ce[ri] = v;
+        }
+      }
+      if (q->g_row[gr][0] == ri) {  /* the group's C */
+        for (j = 0; j < hi; ++j) q->CT[j][gr] = y[j];
+        q->row_sign[ri] = 1.0;
+      } else {  /* a second row: the same C up to the sign */
+        double sg = 0, scale = 0;
+        for (j = 0; j < hi; ++j)
+          if (fabs(q->CT[j][gr]) > scale) { scale = fabs(q->CT[j][gr]); sg = y[j] / q->CT[j][gr]; }
+        sg = sg < 0 ? -1.0 : 1.0;
+        for (j = 0; j < hi; ++j)
+          if (fabs(y[j] - sg * q->CT[j][gr]) > 1e-12 * scale) return TRACOPT_DQP_BAD_STRUCTURE;
+        q->row_sign[ri] = sg;
+      }
+    } else {
+      q->sc[ri][0] = q->sc[ri][1] = 0;
+      for (k = q->rowptr[r], i = 0; k < q->rowptr[r + 1]; ++k) {
+        c = q->rcol[k];
+        if (q->kind[c] == TORQUE) q->sc[ri][i++] = Mx[q->ridx[k]];
+        else q->ce[ri] = Mx[q->ridx[k]];
+      }
+    }
+    if (u[r] < BIG) {
+      q->side_row[q->n_sides] = ri;
+      q->side_sign[q->n_sides] = 1.0;
+      q->side_b[q->n_sides++] = u[r] - off;
+    }
+    if (l[r] > -BIG) {
+      q->side_row[q->n_sides] = ri;
+      q->side_sign[q->n_sides] = -1.0;
+      q->side_b[q->n_sides++] = off - l[r];
+    }
+  }
+  return TRACOPT_DQP_SOLVED;
+}
+
+/* acc[j] += sum_g CT[j][g] v[g] (sign -1: -=) */
+static void ct_times(const tracopt_dqp *q, const double *v, double *acc, double sign) {
+  int j, g;
+  for (j = 0; j < NU; ++j) {
+    const double *row = q->CT[j];
+    double s = 0;
+    for (g = q->gstart[j]; g < q->ng; ++g) s += row[g] * v[g];
+    acc[j] += sign * s;
+  }
+}
+
+/* out[g] = sum_j CT[j][g] y[j] */
+static void c_times(const tracopt_dqp *q, const double *y, double *out) {
+  int j, g;
+  for (g = 0; g < q->ng; ++g) out[g] = 0;
+  for (j = 0; j < NU; ++j) {
+    const double *row = q->CT[j], yj = y[j];
+    for (g = q->gstart[j]; g < q->ng; ++g) out[g] += row[g] * yj;
+  }
+}
+
+/* Cholesky in place (lower triangle), inverse pivots in dinv; 0 ok, 1 not pos. definite */
+static int cholesky(double S[NU][NU], double *dinv) {
+  int i, j, k;
+  for (j = 0; j < NU; ++j) {
+    double *Sj = S[j], d = Sj[j];
+    for (k = 0; k < j; ++k) d -= Sj[k] * Sj[k];
+    if (!(d > 0)) return 1;
+    d = sqrt(d);
+    Sj[j] = d;
+    dinv[j] = 1.0 / d;
+    for (i = j + 1; i < NU; ++i) {
+      double *Si = S[i], v = Si[j];
+      for (k = 0; k < j; ++k) v -= Si[k] * Sj[k];
+      Si[j] = v * dinv[j];
+    }
+  }
+  return 0;
+}
+
+static void chol_solve(const tracopt_dqp *q, double *x) {
+  int i, k;
+  for (i = 0; i < NU; ++i) {
+    const double *Li = q->L[i];
+    double v = x[i];
+    for (k = 0; k < i; ++k) v -= Li[k] * x[k];
+    x[i] = v * q->Ldiag_inv[i];
+  }
+  for (i = NU - 1; i >= 0; --i) {
+    double v = x[i];
+    for (k = i + 1; k < NU; ++k) v -= q->L[k][i] * x[k];
+    x[i] = v * q->Ldiag_inv[i];
+  }
+}
+
+/* Newton direction for the complementarity residuals rc (set by the caller) */
+static void direction(tracopt_dqp *q) {
+  int j, ri, g;
+  const int n = q->n_sides, ng = q->ng;
+  double bu[NU];
+  for (ri = 0; ri < NI; ++ri) q->psi[ri] = 0;
+  for (j = 0; j < n; ++j)
+    q->psi[q->side_row[j]] += q->side_sign[j] * (q->lam[j] * q->rp[j] - q->rc[j]) * q->inv_s[j];
+  for (j = 0; j < NE; ++j) q->be[j] = -q->rd_e[j];
+  for (g = 0; g < ng; ++g) q->gv[g] = 0;
+  for (j = 0; j < NU; ++j) bu[j] = -q->rd_u[j];
+  for (ri = 0; ri < NI; ++ri) {
+    const double p = q->psi[ri];
+    if (q->row_slack[ri] >= 0) q->be[q->row_slack[ri]] -= q->ce[ri] * p;
+    if (q->row_kind[ri] == DENSE) {
+      q->gv[q->row_group[ri]] += q->row_sign[ri] * p;
+    } else if (q->row_kind[ri] == SHORT) {
+      bu[q->sj[ri][0]] -= q->sc[ri][0] * p;
+      bu[q->sj[ri][1]] -= q->sc[ri][1] * p;
+    }
+  }
+  for (g = 0; g < ng; ++g) {  /* the slack block eliminated */
+    const int js = q->g_slack[g];
+    if (js >= 0) q->gv[g] += q->ga12[g] * q->be[js] / q->D[js];
+  }
+  ct_times(q, q->gv, bu, -1.0);
+  memcpy(q->dzu, bu, sizeof bu);
+  chol_solve(q, q->dzu);
+  c_times(q, q->dzu, q->gv);  /* C_g dzu */
+  for (j = 0; j < NE; ++j) {
+    const int gr = q->slack_group[j];
+    q->dze[j] = (q->be[j] - (gr >= 0 ? q->ga12[gr] * q->gv[gr] : 0)) / q->D[j];
+  }
+  for (ri = 0; ri < NI; ++ri) {
+    double v;
+    if (q->row_kind[ri] == DENSE) v = q->row_sign[ri] * q->gv[q->row_group[ri]];
+    else if (q->row_kind[ri] == SHORT)
+      v = q->sc[ri][0] * q->dzu[q->sj[ri][0]] + q->sc[ri][1] * q->dzu[q->sj[ri][1]];
+    else v = 0;
+    if (q->row_slack[ri] >= 0) v += q->ce[ri] * q->dze[q->row_slack[ri]];
+    q->cdy[ri] = v;
+  }
+  for (j = 0; j < n; ++j) {
+    q->dsv[j] = -q->rp[j] - q->side_sign[j] * q->cdy[q->side_row[j]];
+    q->dlam[j] = (-q->rc[j] - q->lam[j] * q->dsv[j]) * q->inv_s[j];
+  }
+}
+
+/* largest step in (0, a] keeping sv + step dsv >= 0 and lam + step dlam >= 0 */
+static double max_step(const tracopt_dqp *q, double a) {
+  int j;
+  for (j = 0; j < q->n_sides; ++j) {
+    if (q->dsv[j] < 0 && -q->sv[j] > a * q->dsv[j]) a = -q->sv[j] / q->dsv[j];
+    if (q->dlam[j] < 0 && -q->lam[j] > a * q->dlam[j]) a = -q->lam[j] / q->dlam[j];
+  }
+  return a;
+}
+
+/* the Newton matrix L = H + sum_g coef_g C_g C_g' + short rows, slacks eliminated */
+static void newton_matrix(tracopt_dqp *q) {
+  int j, ri, g, a, b;
+  const int n = q->n_sides, ng = q->ng;
+  double tmp[NI];
+  for (ri = 0; ri < NI; ++ri) q->w[ri] = 0;
+  for (j = 0; j < n; ++j) {
+    q->inv_s[j] = 1.0 / q->sv[j];
+    q->w[q->side_row[j]] += q->lam[j] * q->inv_s[j];
+  }
+  for (j = 0; j < NE; ++j) q->D[j] = q->He[j];
+  for (ri = 0; ri < NI; ++ri)  /* D_j without the dense rows of slack j */
+    if (q->row_kind[ri] != DENSE && q->row_slack[ri] >= 0)
+      q->D[q->row_slack[ri]] += q->w[ri] * q->ce[ri] * q->ce[ri];
+  for (g = 0; g < ng; ++g) {
+    const int r1 = q->g_row[g][0], r2 = q->g_row[g][1], js = q->g_slack[g];
+    const double w1 = q->w[r1], w2 = r2 >= 0 ? q->w[r2] : 0;
+    if (js < 0) {
+      q->gcoef[g] = w1 + w2;
+      q->ga12[g] = 0;
+    } else {
+      const double c1 = q->row_sign[r1] * q->ce[r1];
+      const double c2 = r2 >= 0 ? q->row_sign[r2] * q->ce[r2] : 0;
+      const double dr = q->D[js];
+      q->D[js] = dr + w1 * c1 * c1 + w2 * c2 * c2;
+      q->ga12[g] = w1 * c1 + w2 * c2;
+      /* (w1 + w2) - a12^2 / D = [(w1 + w2) dr + w1 w2 (c1 - c2)^2] / D, no cancellation */
+      q->gcoef[g] = ((w1 + w2) * dr + w1 * w2 * (c1 - c2) * (c1 - c2)) / q->D[js];
+    }
+  }
+  for (a = 0; a < NU; ++a) {
+    const int g0 = q->gstart[a];
+    const double *ca = q->CT[a];
+    double *La = q->L[a];
+    for (g = g0; g < ng; ++g) tmp[g] = q->gcoef[g] * ca[g];
+    for (b = 0; b <= a; ++b) {
+      const double *cb = q->CT[b];
+      double s = q->H[a][b];
+      for (g = g0; g < ng; ++g) s += tmp[g] * cb[g];
+      La[b] = s;
+    }
+  }
+  for (ri = 0; ri < NI; ++ri)
+    if (q->row_kind[ri] == SHORT) {
+      const int j0 = q->sj[ri][0], j1 = q->sj[ri][1];
+      const double w = q->w[ri], c0 = q->sc[ri][0], c1 = q->sc[ri][1];
+      q->L[j0][j0] += w * c0 * c0;
+      q->L[j1][j1] += w * c1 * c1;
+      if (j0 > j1) q->L[j0][j1] += w * c0 * c1;
+      else if (j1 > j0) q->L[j1][j0] += w * c0 * c1;
+    }
+}
+
+int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
+  int it, ri, i, j;
+  const int n = q->n_sides;
+  double lr[NI];
+  memset(q->zu, 0, sizeof q->zu);
+  memset(q->ze, 0, sizeof q->ze);
+  memset(q->cy, 0, sizeof q->cy);
+  for (j = 0; j < n; ++j) {  /* at y = 0: the bound gap, at least 1 */
+    q->sv[j] = q->side_b[j] > 1 ? q->side_b[j] : 1;
+    q->lam[j] = 1;
+  }
+  q->status = TRACOPT_DQP_MAX_ITER;
+  q->iter = 0;
+  for (it = 0;; ++it) {
+    double mu = 0, rd = 0, rp = 0, alpha, mu_aff, sigma;
+    /* residuals */
+    for (ri = 0; ri < NI; ++ri) lr[ri] = 0;
+    for (j = 0; j < n; ++j) {
+      q->rp[j] = q->side_sign[j] * q->cy[q->side_row[j]] + q->sv[j] - q->side_b[j];
+      if (fabs(q->rp[j]) > rp) rp = fabs(q->rp[j]);
+      mu += q->sv[j] * q->lam[j];
+      lr[q->side_row[j]] += q->side_sign[j] * q->lam[j];
+    }
+    mu = n > 0 ? mu / n : 0;
+    for (i = 0; i < NU; ++i) {  /* g + H zu, H symmetric from its lower triangle */
+      double v = q->g[i];
+      for (j = 0; j <= i; ++j) v += q->H[i][j] * q->zu[j];
+      for (j = i + 1; j < NU; ++j) v += q->H[j][i] * q->zu[j];
+      q->rd_u[i] = v;
+    }
+    for (j = 0; j < NE; ++j) q->rd_e[j] = q->ge[j] + q->He[j] * q->ze[j];
+    for (j = 0; j < q->ng; ++j) q->gv[j] = 0;
+    for (ri = 0; ri < NI; ++ri) {
+      const double v = lr[ri];
+      if (q->row_slack[ri] >= 0) q->rd_e[q->row_slack[ri]] += q->ce[ri] * v;
+      if (q->row_kind[ri] == DENSE) {
+        q->gv[q->row_group[ri]] += q->row_sign[ri] * v;
+      } else if (q->row_kind[ri] == SHORT) {
+        q->rd_u[q->sj[ri][0]] += q->sc[ri][0] * v;
+        q->rd_u[q->sj[ri][1]] += q->sc[ri][1] * v;
+      }
+    }
+    ct_times(q, q->gv, q->rd_u, 1.0);
+    for (i = 0; i < NU; ++i) if (fabs(q->rd_u[i]) > rd) rd = fabs(q->rd_u[i]);
+    for (j = 0; j < NE; ++j) if (fabs(q->rd_e[j]) > rd) rd = fabs(q->rd_e[j]);
+    q->res_d = rd;
+    q->res_p = rp;
+    q->mu = mu;
+    q->iter = it;
+    if (!(rd == rd) || !(rp == rp) || !(mu == mu)) { q->status = TRACOPT_DQP_NUMERICAL; break; }
+    if (rd <= set->tol && rp <= set->tol && mu <= set->tol) { q->status = TRACOPT_DQP_SOLVED; break; }
+    if (it >= set->max_iter) break;
+    newton_matrix(q);
+    if (cholesky(q->L, q->Ldiag_inv)) { q->status = TRACOPT_DQP_NUMERICAL; break; }
+    /* predictor (affine scaling) */
+    for (j = 0; j < n; ++j) q->rc[j] = q->sv[j] * q->lam[j];
+    direction(q);
+    alpha = max_step(q, 1.0);
+    mu_aff = 0;
+    for (j = 0; j < n; ++j)
+      mu_aff += (q->sv[j] + alpha * q->dsv[j]) * (q->lam[j] + alpha * q->dlam[j]);
+    mu_aff /= n;
+    sigma = mu_aff / mu;
+    sigma = sigma * sigma * sigma;
+    /* corrector */
+    for (j = 0; j < n; ++j) q->rc[j] = q->sv[j] * q->lam[j] + q->dsv[j] * q->dlam[j] - sigma * mu;
+    direction(q);
+    alpha = 0.995 * max_step(q, 1.0 / 0.995);
+    if (alpha > 1) alpha = 1;
+    for (i = 0; i < NU; ++i) q->zu[i] += alpha * q->dzu[i];
+    for (j = 0; j < NE; ++j) q->ze[j] += alpha * q->dze[j];
+    for (ri = 0; ri < NI; ++ri) q->cy[ri] += alpha * q->cdy[ri];
+    for (j = 0; j < n; ++j) {
+      q->sv[j] += alpha * q->dsv[j];
+      q->lam[j] += alpha * q->dlam[j];
+    }
+  }
+  /* the solution of the sparse QP */
+  for (i = 0; i < NW; ++i) {
+    const int p = q->pos[i];
+    if (q->kind[i] == TORQUE) {
+      q->z[i] = q->zu[p];
+    } else if (q->kind[i] == SLACK) {
+      q->z[i] = q->ze[p];
+    } else {
+      double v = q->s[p];
+      for (j = 0; j < q->hi_x[p]; ++j) v += q->T[p][j] * q->zu[j];
+      q->z[i] = v;
+    }
+  }
+  return q->status;
+}
