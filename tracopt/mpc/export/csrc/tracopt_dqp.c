@@ -154,6 +154,13 @@ static int inequalities(tracopt_dqp *q) {
     while (g < q->ng && q->g_hi[g] <= j) ++g;
     q->gstart[j] = g;
   }
+  q->n_dense = q->n_short = q->n_slacked = q->n_bound = 0;
+  for (ri = 0; ri < NI; ++ri) {
+    if (q->row_kind[ri] == DENSE) q->dense[q->n_dense++] = ri;
+    else if (q->row_kind[ri] == SHORT) q->shortr[q->n_short++] = ri;
+    else q->bound[q->n_bound++] = ri;
+    if (q->row_slack[ri] >= 0) q->slacked[q->n_slacked++] = ri;
+  }
   return 0;
 }
 
@@ -325,16 +332,11 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
         else q->ce[ri] = Mx[q->ridx[k]];
       }
     }
-    if (u[r] < BIG) {
-      q->side_row[q->n_sides] = ri;
-      q->side_sign[q->n_sides] = 1.0;
-      q->side_b[q->n_sides++] = u[r] - off;
-    }
-    if (l[r] > -BIG) {
-      q->side_row[q->n_sides] = ri;
-      q->side_sign[q->n_sides] = -1.0;
-      q->side_b[q->n_sides++] = off - l[r];
-    }
+    q->hu[ri] = u[r] < BIG ? 1.0 : 0.0;
+    q->hl[ri] = l[r] > -BIG ? 1.0 : 0.0;
+    q->bu[ri] = u[r] < BIG ? u[r] - off : 0;
+    q->bl[ri] = l[r] > -BIG ? off - l[r] : 0;
+    q->n_sides += (u[r] < BIG) + (l[r] > -BIG);
   }
   return TRACOPT_DQP_SOLVED;
 }
@@ -394,26 +396,30 @@ static void chol_solve(const tracopt_dqp *q, double *x) {
   }
 }
 
-/* Newton direction for the complementarity residuals rc (set by the caller) */
-static void direction(tracopt_dqp *q) {
-  int j, ri, g;
-  const int n = q->n_sides, ng = q->ng;
-  double bu[NU];
-  for (ri = 0; ri < NI; ++ri) q->psi[ri] = 0;
-  for (j = 0; j < n; ++j)
-    q->psi[q->side_row[j]] += q->side_sign[j] * (q->lam[j] * q->rp[j] - q->rc[j]) * q->inv_s[j];
+/* Newton direction for the complementarity residuals rcu, rcl (set by the caller); the
+ * largest step in (0, amax] to the boundary of the sides (returned) */
+static double direction(tracopt_dqp *q, double amax) {
+  int i, j, k, g;
+  const int ng = q->ng;
+  double bu[NU], a = amax;
+  for (i = 0; i < NI; ++i)
+    q->psi[i] = q->hu[i] * (q->lu[i] * q->rpu[i] - q->rcu[i]) * q->isu[i]
+              - q->hl[i] * (q->ll[i] * q->rpl[i] - q->rcl[i]) * q->isl[i];
   for (j = 0; j < NE; ++j) q->be[j] = -q->rd_e[j];
+  for (k = 0; k < q->n_slacked; ++k) {
+    i = q->slacked[k];
+    q->be[q->row_slack[i]] -= q->ce[i] * q->psi[i];
+  }
   for (g = 0; g < ng; ++g) q->gv[g] = 0;
+  for (k = 0; k < q->n_dense; ++k) {
+    i = q->dense[k];
+    q->gv[q->row_group[i]] += q->row_sign[i] * q->psi[i];
+  }
   for (j = 0; j < NU; ++j) bu[j] = -q->rd_u[j];
-  for (ri = 0; ri < NI; ++ri) {
-    const double p = q->psi[ri];
-    if (q->row_slack[ri] >= 0) q->be[q->row_slack[ri]] -= q->ce[ri] * p;
-    if (q->row_kind[ri] == DENSE) {
-      q->gv[q->row_group[ri]] += q->row_sign[ri] * p;
-    } else if (q->row_kind[ri] == SHORT) {
-      bu[q->sj[ri][0]] -= q->sc[ri][0] * p;
-      bu[q->sj[ri][1]] -= q->sc[ri][1] * p;
-    }
+  for (k = 0; k < q->n_short; ++k) {
+    i = q->shortr[k];
+    bu[q->sj[i][0]] -= q->sc[i][0] * q->psi[i];
+    bu[q->sj[i][1]] -= q->sc[i][1] * q->psi[i];
   }
   for (g = 0; g < ng; ++g) {  /* the slack block eliminated */
     const int js = q->g_slack[g];
@@ -427,48 +433,54 @@ static void direction(tracopt_dqp *q) {
     const int gr = q->slack_group[j];
     q->dze[j] = (q->be[j] - (gr >= 0 ? q->ga12[gr] * q->gv[gr] : 0)) / q->D[j];
   }
-  for (ri = 0; ri < NI; ++ri) {
-    double v;
-    if (q->row_kind[ri] == DENSE) v = q->row_sign[ri] * q->gv[q->row_group[ri]];
-    else if (q->row_kind[ri] == SHORT)
-      v = q->sc[ri][0] * q->dzu[q->sj[ri][0]] + q->sc[ri][1] * q->dzu[q->sj[ri][1]];
-    else v = 0;
-    if (q->row_slack[ri] >= 0) v += q->ce[ri] * q->dze[q->row_slack[ri]];
-    q->cdy[ri] = v;
+  for (k = 0; k < q->n_dense; ++k) {
+    i = q->dense[k];
+    q->cdy[i] = q->row_sign[i] * q->gv[q->row_group[i]];
   }
-  for (j = 0; j < n; ++j) {
-    q->dsv[j] = -q->rp[j] - q->side_sign[j] * q->cdy[q->side_row[j]];
-    q->dlam[j] = (-q->rc[j] - q->lam[j] * q->dsv[j]) * q->inv_s[j];
+  for (k = 0; k < q->n_short; ++k) {
+    i = q->shortr[k];
+    q->cdy[i] = q->sc[i][0] * q->dzu[q->sj[i][0]] + q->sc[i][1] * q->dzu[q->sj[i][1]];
   }
-}
-
-/* largest step in (0, a] keeping sv + step dsv >= 0 and lam + step dlam >= 0 */
-static double max_step(const tracopt_dqp *q, double a) {
-  int j;
-  for (j = 0; j < q->n_sides; ++j) {
-    if (q->dsv[j] < 0 && -q->sv[j] > a * q->dsv[j]) a = -q->sv[j] / q->dsv[j];
-    if (q->dlam[j] < 0 && -q->lam[j] > a * q->dlam[j]) a = -q->lam[j] / q->dlam[j];
+  for (k = 0; k < q->n_bound; ++k) q->cdy[q->bound[k]] = 0;
+  for (k = 0; k < q->n_slacked; ++k) {
+    i = q->slacked[k];
+    q->cdy[i] += q->ce[i] * q->dze[q->row_slack[i]];
+  }
+  for (i = 0; i < NI; ++i) {
+    const double dsu = q->hu[i] * (-q->rpu[i] - q->cdy[i]);
+    const double dsl = q->hl[i] * (-q->rpl[i] + q->cdy[i]);
+    const double dlu = (-q->rcu[i] - q->lu[i] * dsu) * q->isu[i];
+    const double dll = (-q->rcl[i] - q->ll[i] * dsl) * q->isl[i];
+    q->dsu[i] = dsu;
+    q->dsl[i] = dsl;
+    q->dlu[i] = dlu;
+    q->dll[i] = dll;
+    if (dsu < 0 && -q->su[i] > a * dsu) a = -q->su[i] / dsu;
+    if (dsl < 0 && -q->sl[i] > a * dsl) a = -q->sl[i] / dsl;
+    if (dlu < 0 && -q->lu[i] > a * dlu) a = -q->lu[i] / dlu;
+    if (dll < 0 && -q->ll[i] > a * dll) a = -q->ll[i] / dll;
   }
   return a;
 }
 
 /* the Newton matrix L = H + sum_g coef_g C_g C_g' + short rows, slacks eliminated */
 static void newton_matrix(tracopt_dqp *q) {
-  int j, ri, g, a, b;
-  const int n = q->n_sides, ng = q->ng;
-  double tmp[NI];
-  for (ri = 0; ri < NI; ++ri) q->w[ri] = 0;
-  for (j = 0; j < n; ++j) {
-    q->inv_s[j] = 1.0 / q->sv[j];
-    q->w[q->side_row[j]] += q->lam[j] * q->inv_s[j];
+  int i, j, k, g, a, b;
+  const int ng = q->ng;
+  double tmp[NI], w[NI];
+  for (i = 0; i < NI; ++i) {
+    q->isu[i] = 1.0 / q->su[i];
+    q->isl[i] = 1.0 / q->sl[i];
+    w[i] = q->lu[i] * q->isu[i] + q->ll[i] * q->isl[i];
   }
   for (j = 0; j < NE; ++j) q->D[j] = q->He[j];
-  for (ri = 0; ri < NI; ++ri)  /* D_j without the dense rows of slack j */
-    if (q->row_kind[ri] != DENSE && q->row_slack[ri] >= 0)
-      q->D[q->row_slack[ri]] += q->w[ri] * q->ce[ri] * q->ce[ri];
+  for (k = 0; k < q->n_bound; ++k) {  /* D_j without the dense rows of slack j */
+    i = q->bound[k];
+    q->D[q->row_slack[i]] += w[i] * q->ce[i] * q->ce[i];
+  }
   for (g = 0; g < ng; ++g) {
     const int r1 = q->g_row[g][0], r2 = q->g_row[g][1], js = q->g_slack[g];
-    const double w1 = q->w[r1], w2 = r2 >= 0 ? q->w[r2] : 0;
+    const double w1 = w[r1], w2 = r2 >= 0 ? w[r2] : 0;
     if (js < 0) {
       q->gcoef[g] = w1 + w2;
       q->ga12[g] = 0;
@@ -482,53 +494,63 @@ static void newton_matrix(tracopt_dqp *q) {
       q->gcoef[g] = ((w1 + w2) * dr + w1 * w2 * (c1 - c2) * (c1 - c2)) / q->D[js];
     }
   }
-  for (a = 0; a < NU; ++a) {
+  for (a = 0; a < NU; ++a) {  /* the Gram sum, four partial sums for the pipeline */
     const int g0 = q->gstart[a];
     const double *ca = q->CT[a];
     double *La = q->L[a];
     for (g = g0; g < ng; ++g) tmp[g] = q->gcoef[g] * ca[g];
     for (b = 0; b <= a; ++b) {
       const double *cb = q->CT[b];
-      double s = q->H[a][b];
-      for (g = g0; g < ng; ++g) s += tmp[g] * cb[g];
-      La[b] = s;
+      double s0 = q->H[a][b], s1 = 0, s2 = 0, s3 = 0;
+      for (g = g0; g + 3 < ng; g += 4) {
+        s0 += tmp[g] * cb[g];
+        s1 += tmp[g + 1] * cb[g + 1];
+        s2 += tmp[g + 2] * cb[g + 2];
+        s3 += tmp[g + 3] * cb[g + 3];
+      }
+      for (; g < ng; ++g) s0 += tmp[g] * cb[g];
+      La[b] = (s0 + s1) + (s2 + s3);
     }
   }
-  for (ri = 0; ri < NI; ++ri)
-    if (q->row_kind[ri] == SHORT) {
-      const int j0 = q->sj[ri][0], j1 = q->sj[ri][1];
-      const double w = q->w[ri], c0 = q->sc[ri][0], c1 = q->sc[ri][1];
-      q->L[j0][j0] += w * c0 * c0;
-      q->L[j1][j1] += w * c1 * c1;
-      if (j0 > j1) q->L[j0][j1] += w * c0 * c1;
-      else if (j1 > j0) q->L[j1][j0] += w * c0 * c1;
-    }
+  for (k = 0; k < q->n_short; ++k) {
+    const int r = q->shortr[k], j0 = q->sj[r][0], j1 = q->sj[r][1];
+    const double c0 = q->sc[r][0], c1 = q->sc[r][1];
+    q->L[j0][j0] += w[r] * c0 * c0;
+    q->L[j1][j1] += w[r] * c1 * c1;
+    if (j0 > j1) q->L[j0][j1] += w[r] * c0 * c1;
+    else if (j1 > j0) q->L[j1][j0] += w[r] * c0 * c1;
+  }
 }
 
 int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
-  int it, ri, i, j;
-  const int n = q->n_sides;
+  int it, i, j, k;
+  const double inv_n = q->n_sides > 0 ? 1.0 / q->n_sides : 0;
   double lr[NI];
   memset(q->zu, 0, sizeof q->zu);
   memset(q->ze, 0, sizeof q->ze);
   memset(q->cy, 0, sizeof q->cy);
-  for (j = 0; j < n; ++j) {  /* at y = 0: the bound gap, at least 1 */
-    q->sv[j] = q->side_b[j] > 1 ? q->side_b[j] : 1;
-    q->lam[j] = 1;
+  for (i = 0; i < NI; ++i) {  /* at y = 0: the bound gap, at least 1; missing sides 1, 0 */
+    q->su[i] = q->hu[i] > 0 && q->bu[i] > 1 ? q->bu[i] : 1;
+    q->sl[i] = q->hl[i] > 0 && q->bl[i] > 1 ? q->bl[i] : 1;
+    q->lu[i] = q->hu[i];
+    q->ll[i] = q->hl[i];
   }
   q->status = TRACOPT_DQP_MAX_ITER;
   q->iter = 0;
   for (it = 0;; ++it) {
     double mu = 0, rd = 0, rp = 0, alpha, mu_aff, sigma;
     /* residuals */
-    for (ri = 0; ri < NI; ++ri) lr[ri] = 0;
-    for (j = 0; j < n; ++j) {
-      q->rp[j] = q->side_sign[j] * q->cy[q->side_row[j]] + q->sv[j] - q->side_b[j];
-      if (fabs(q->rp[j]) > rp) rp = fabs(q->rp[j]);
-      mu += q->sv[j] * q->lam[j];
-      lr[q->side_row[j]] += q->side_sign[j] * q->lam[j];
+    for (i = 0; i < NI; ++i) {
+      const double pu = q->hu[i] * (q->cy[i] + q->su[i] - q->bu[i]);
+      const double pl = q->hl[i] * (-q->cy[i] + q->sl[i] - q->bl[i]);
+      q->rpu[i] = pu;
+      q->rpl[i] = pl;
+      if (fabs(pu) > rp) rp = fabs(pu);
+      if (fabs(pl) > rp) rp = fabs(pl);
+      mu += q->su[i] * q->lu[i] + q->sl[i] * q->ll[i];
+      lr[i] = q->lu[i] - q->ll[i];
     }
-    mu = n > 0 ? mu / n : 0;
+    mu *= inv_n;
     for (i = 0; i < NU; ++i) {  /* g + H zu, H symmetric from its lower triangle */
       double v = q->g[i];
       for (j = 0; j <= i; ++j) v += q->H[i][j] * q->zu[j];
@@ -536,16 +558,19 @@ int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
       q->rd_u[i] = v;
     }
     for (j = 0; j < NE; ++j) q->rd_e[j] = q->ge[j] + q->He[j] * q->ze[j];
+    for (k = 0; k < q->n_slacked; ++k) {
+      i = q->slacked[k];
+      q->rd_e[q->row_slack[i]] += q->ce[i] * lr[i];
+    }
     for (j = 0; j < q->ng; ++j) q->gv[j] = 0;
-    for (ri = 0; ri < NI; ++ri) {
-      const double v = lr[ri];
-      if (q->row_slack[ri] >= 0) q->rd_e[q->row_slack[ri]] += q->ce[ri] * v;
-      if (q->row_kind[ri] == DENSE) {
-        q->gv[q->row_group[ri]] += q->row_sign[ri] * v;
-      } else if (q->row_kind[ri] == SHORT) {
-        q->rd_u[q->sj[ri][0]] += q->sc[ri][0] * v;
-        q->rd_u[q->sj[ri][1]] += q->sc[ri][1] * v;
-      }
+    for (k = 0; k < q->n_dense; ++k) {
+      i = q->dense[k];
+      q->gv[q->row_group[i]] += q->row_sign[i] * lr[i];
+    }
+    for (k = 0; k < q->n_short; ++k) {
+      i = q->shortr[k];
+      q->rd_u[q->sj[i][0]] += q->sc[i][0] * lr[i];
+      q->rd_u[q->sj[i][1]] += q->sc[i][1] * lr[i];
     }
     ct_times(q, q->gv, q->rd_u, 1.0);
     for (i = 0; i < NU; ++i) if (fabs(q->rd_u[i]) > rd) rd = fabs(q->rd_u[i]);
@@ -560,26 +585,33 @@ int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
     newton_matrix(q);
     if (cholesky(q->L, q->Ldiag_inv)) { q->status = TRACOPT_DQP_NUMERICAL; break; }
     /* predictor (affine scaling) */
-    for (j = 0; j < n; ++j) q->rc[j] = q->sv[j] * q->lam[j];
-    direction(q);
-    alpha = max_step(q, 1.0);
+    for (i = 0; i < NI; ++i) {
+      q->rcu[i] = q->su[i] * q->lu[i];
+      q->rcl[i] = q->sl[i] * q->ll[i];
+    }
+    alpha = direction(q, 1.0);
     mu_aff = 0;
-    for (j = 0; j < n; ++j)
-      mu_aff += (q->sv[j] + alpha * q->dsv[j]) * (q->lam[j] + alpha * q->dlam[j]);
-    mu_aff /= n;
+    for (i = 0; i < NI; ++i)
+      mu_aff += (q->su[i] + alpha * q->dsu[i]) * (q->lu[i] + alpha * q->dlu[i])
+              + (q->sl[i] + alpha * q->dsl[i]) * (q->ll[i] + alpha * q->dll[i]);
+    mu_aff *= inv_n;
     sigma = mu_aff / mu;
     sigma = sigma * sigma * sigma;
     /* corrector */
-    for (j = 0; j < n; ++j) q->rc[j] = q->sv[j] * q->lam[j] + q->dsv[j] * q->dlam[j] - sigma * mu;
-    direction(q);
-    alpha = 0.995 * max_step(q, 1.0 / 0.995);
+    for (i = 0; i < NI; ++i) {
+      q->rcu[i] = q->hu[i] * (q->su[i] * q->lu[i] + q->dsu[i] * q->dlu[i] - sigma * mu);
+      q->rcl[i] = q->hl[i] * (q->sl[i] * q->ll[i] + q->dsl[i] * q->dll[i] - sigma * mu);
+    }
+    alpha = 0.995 * direction(q, 1.0 / 0.995);
     if (alpha > 1) alpha = 1;
     for (i = 0; i < NU; ++i) q->zu[i] += alpha * q->dzu[i];
     for (j = 0; j < NE; ++j) q->ze[j] += alpha * q->dze[j];
-    for (ri = 0; ri < NI; ++ri) q->cy[ri] += alpha * q->cdy[ri];
-    for (j = 0; j < n; ++j) {
-      q->sv[j] += alpha * q->dsv[j];
-      q->lam[j] += alpha * q->dlam[j];
+    for (i = 0; i < NI; ++i) {
+      q->cy[i] += alpha * q->cdy[i];
+      q->su[i] += alpha * q->dsu[i];
+      q->sl[i] += alpha * q->dsl[i];
+      q->lu[i] += alpha * q->dlu[i];
+      q->ll[i] += alpha * q->dll[i];
     }
   }
   /* the solution of the sparse QP */

@@ -48,7 +48,6 @@
 #define TRACOPT_DQP_NU TRACOPT_MPC_N                  /* torques in z */
 #define TRACOPT_DQP_NE TRACOPT_MPC_NE                 /* slacks in z */
 #define TRACOPT_DQP_NI (TRACOPT_MPC_NM - TRACOPT_MPC_NB)  /* inequality rows of M */
-#define TRACOPT_DQP_NS (2 * TRACOPT_DQP_NI)            /* at most two sides a row */
 
 /* status codes */
 #define TRACOPT_DQP_SOLVED 0        /* residuals and mu <= tol */
@@ -93,14 +92,21 @@ typedef struct {
   double He[TRACOPT_DQP_NE], ge[TRACOPT_DQP_NE];
   double CT[TRACOPT_DQP_NU][TRACOPT_DQP_NI];  /* C of the groups, by columns */
   double row_sign[TRACOPT_DQP_NI], ce[TRACOPT_DQP_NI], sc[TRACOPT_DQP_NI][2];
-  /* the sides of the rows: sigma (C_r y) + sv = b, sv >= 0, lambda >= 0 */
-  int n_sides, side_row[TRACOPT_DQP_NS];
-  double side_sign[TRACOPT_DQP_NS], side_b[TRACOPT_DQP_NS];
+  /* the two sides of each row: C_r y + su = bu (upper), -C_r y + sl = bl (lower), slacks
+   * su, sl >= 0 with multipliers lu, ll >= 0; a missing side has mask hu (hl) = 0 and
+   * stays at su = 1, lu = 0 */
+  int n_sides;
+  double hu[TRACOPT_DQP_NI], hl[TRACOPT_DQP_NI], bu[TRACOPT_DQP_NI], bl[TRACOPT_DQP_NI];
+  /* row lists by kind, and the rows with a slack */
+  int n_dense, dense[TRACOPT_DQP_NI], n_short, shortr[TRACOPT_DQP_NI];
+  int n_slacked, slacked[TRACOPT_DQP_NI], n_bound, bound[TRACOPT_DQP_NI];
   /* iterates and work */
   double zu[TRACOPT_DQP_NU], ze[TRACOPT_DQP_NE];
-  double sv[TRACOPT_DQP_NS], lam[TRACOPT_DQP_NS], dsv[TRACOPT_DQP_NS], dlam[TRACOPT_DQP_NS];
-  double rp[TRACOPT_DQP_NS], rc[TRACOPT_DQP_NS], inv_s[TRACOPT_DQP_NS];
-  double cy[TRACOPT_DQP_NI], cdy[TRACOPT_DQP_NI], w[TRACOPT_DQP_NI], psi[TRACOPT_DQP_NI];
+  double su[TRACOPT_DQP_NI], sl[TRACOPT_DQP_NI], lu[TRACOPT_DQP_NI], ll[TRACOPT_DQP_NI];
+  double dsu[TRACOPT_DQP_NI], dsl[TRACOPT_DQP_NI], dlu[TRACOPT_DQP_NI], dll[TRACOPT_DQP_NI];
+  double rpu[TRACOPT_DQP_NI], rpl[TRACOPT_DQP_NI], rcu[TRACOPT_DQP_NI], rcl[TRACOPT_DQP_NI];
+  double isu[TRACOPT_DQP_NI], isl[TRACOPT_DQP_NI];
+  double cy[TRACOPT_DQP_NI], cdy[TRACOPT_DQP_NI], psi[TRACOPT_DQP_NI];
   double gv[TRACOPT_DQP_NI], gcoef[TRACOPT_DQP_NI], ga12[TRACOPT_DQP_NI];
   double L[TRACOPT_DQP_NU][TRACOPT_DQP_NU], Ldiag_inv[TRACOPT_DQP_NU];
   double D[TRACOPT_DQP_NE], rd_u[TRACOPT_DQP_NU], rd_e[TRACOPT_DQP_NE];
