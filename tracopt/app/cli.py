@@ -86,6 +86,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output folder (default: [output] dir of the file)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     _add_fit(sub)
+    p = sub.add_parser("export-mpc", help="write the RTI controller of an mpc problem as a C "
+                       "project (docs/mpc.md, deploying the controller)")
+    p.add_argument("file", help="an mpc problem file, e.g. problems/mpc-stuck-risk.toml")
+    p.add_argument("--out", required=True, help="the project folder (new or empty)")
+    p.add_argument("--force", action="store_true", help="replace a non-empty --out folder")
+    p.add_argument("--cflags", default=None,
+                   help="default CFLAGS of the exported Makefile (default: portable -O2)")
     return parser
 
 
@@ -249,8 +256,29 @@ def _cmd_fit(args) -> int:
     return 0
 
 
+def _cmd_export_mpc(args) -> int:
+    from ..mpc.export import export_c
+    from .problems import load_problem
+
+    problem = load_problem(args.file)
+    if problem.kind != "mpc":
+        raise InputError(f"{args.file}: export-mpc needs a problem of kind 'mpc', got "
+                         f"{problem.kind!r}")
+    try:
+        res = export_c(problem.settings, problem.wheel, problem.soil.soil, args.out,
+                       scenario=problem.scenario, cflags=args.cflags, force=args.force,
+                       title=problem.title or args.file)
+    except OSError as exc:  # e.g. a folder that cannot be written
+        raise InputError(f"{args.out}: cannot write the C project: {exc}") from None
+    print(f"wrote {len(res.files)} files to {res.folder} (prediction forces "
+          f"{res.settings.prediction_forces}, N = {res.settings.horizon}, CFLAGS {res.cflags})")
+    print(f"build and run the demo: make -C {res.folder} run")
+    return 0
+
+
 _COMMANDS = {"forces": _cmd_forces, "sinkage": _cmd_sinkage, "soils": _cmd_soils,
-             "report": _cmd_report, "run": _cmd_run, "fit": _cmd_fit}
+             "report": _cmd_report, "run": _cmd_run, "fit": _cmd_fit,
+             "export-mpc": _cmd_export_mpc}
 
 
 def main(argv: list[str] | None = None) -> int:

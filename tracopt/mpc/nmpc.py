@@ -36,7 +36,7 @@ import numpy as np
 
 from .. import optim
 from ..common.errors import InputError
-from .codegen import generated
+from .codegen import generated, quadrature_only
 from .layout import initial_guess, layout, parameters, shift, shift_multipliers
 from .ocp import OCPSettings, discretise
 from .step import StepResult, fallback_torque
@@ -114,6 +114,7 @@ def nlp_solver(settings: OCPSettings, max_iter: int = 50, hessian: str = "exact"
     the exact Hessian by CasADi's AD on the expanded SX graph, uncompiled (1.5 million
     instructions at N = 20: a reference variant, too slow for real time).
     """
+    quadrature_only(settings, "the NMPC")
     ocp = discretise(settings)
     opts = solver_options(max_iter, dict(options))
     if hessian == "exact-sx":

@@ -6,22 +6,29 @@ Sections (all required, each may be empty to take the defaults):
 * ``[dynamics]`` mass, inertia, sinkage_model, zero_slip_sinkage, slip_sinkage, load,
   sinkage_time (see :class:`tracopt.mpc.dynamics.WheelDynamics`);
 * ``[controller]`` horizon, dt, margin, slip_max, torque_max, torque_rate,
-  speed_weight, baseline_torque, pi_slip, pi_gain, pi_integral_gain, controllers
-  (a list from baseline, pi, nmpc, rti), rti_qp_backend ("qpsolvers", the default,
-  or "osqp": the QP back end of the RTI, see :class:`tracopt.mpc.rti.RTI`);
+  speed_weight, prediction_forces ("quadrature", the default, or "table": see
+  :class:`tracopt.mpc.ocp.OCPSettings`; "table" serves rti and rti-c only),
+  baseline_torque, pi_slip, pi_gain, pi_integral_gain, controllers (a list from
+  baseline, pi, nmpc, rti, rti-c; default the first four; rti-c is the exported C
+  controller, :class:`tracopt.mpc.ccontroller.CController`, built with the system's C
+  compiler and make), rti_qp_backend ("osqp", the default, or "qpsolvers": the QP back
+  end of the RTI, see :class:`tracopt.mpc.rti.RTI`);
 * ``[scenario]`` duration, speed_reference, external_force (a number, or a list of
   [time, force] pairs), soil_change ({time, name} of a built-in soil), initial_speed,
   initial_slip, plant_substeps, mismatch ({parameter = value} of the plant soil),
   informed, stuck_speed.
 
 ``--json`` prints ``{"controllers": {NAME: metrics}}`` (see
-:meth:`tracopt.mpc.simulate.ClosedLoopResult.metrics`).
+:meth:`tracopt.mpc.simulate.ClosedLoopResult.metrics`); the entry of rti-c has also
+``c_step_us`` ({"median", "max"}: the step time measured in C, microseconds).
 """
 
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+
+import numpy as np
 
 from ...model.soil import SOIL_PARAMETERS
 from ...model.wheel import Wheel
@@ -30,12 +37,15 @@ from ..problems import Problem, Solved
 
 SECTIONS = ("wheel", "soil", "dynamics", "controller", "scenario")
 FORMATS = ("png", "csv")
-CONTROLLERS = ("baseline", "pi", "nmpc", "rti")
+CONTROLLERS = ("baseline", "pi", "nmpc", "rti", "rti-c")
+#: The controllers of a problem that names none.
+DEFAULT_CONTROLLERS = ("baseline", "pi", "nmpc", "rti")
 
 _DYNAMICS = ("mass", "inertia", "sinkage_model", "zero_slip_sinkage", "slip_sinkage", "load",
              "sinkage_time")
 _OCP = ("horizon", "dt", "margin", "slip_max", "torque_max", "torque_rate", "speed_weight")
-_CONTROLLER = _OCP + ("baseline_torque", "pi_slip", "pi_gain", "pi_integral_gain",
+_OCP_TEXT = ("prediction_forces",)
+_CONTROLLER = _OCP + _OCP_TEXT + ("baseline_torque", "pi_slip", "pi_gain", "pi_integral_gain",
                       "controllers", "rti_qp_backend")
 _SCENARIO = ("duration", "speed_reference", "external_force", "soil_change", "initial_speed",
              "initial_slip", "plant_substeps", "mismatch", "informed", "stuck_speed")
@@ -52,7 +62,7 @@ class MPCProblem(Problem):
     controllers: tuple
     baseline_torque: float
     pi: tuple             # (slip_ref, gain, integral_gain)
-    rti_qp_backend: str = "qpsolvers"
+    rti_qp_backend: str = "osqp"
 
 
 def parse(err, table, common) -> MPCProblem:
@@ -76,22 +86,26 @@ def parse(err, table, common) -> MPCProblem:
     con = err.section(table, "controller")
     err.keys(con, "[controller]", _CONTROLLER)
     ocp_kw = {k: err.number(con[k], f"[controller] {k}") for k in _OCP if k in con}
+    ocp_kw.update({k: err.text(con, k, "[controller]") for k in _OCP_TEXT if k in con})
     if "horizon" in ocp_kw:
         if ocp_kw["horizon"] != int(ocp_kw["horizon"]):
             err.fail(f"[controller] horizon must be an integer >= 1, got {con['horizon']!r}")
         ocp_kw["horizon"] = int(ocp_kw["horizon"])
     settings = err.api("[controller]", OCPSettings, dynamics=dyn, **ocp_kw)
-    names = con.get("controllers", list(CONTROLLERS))
+    names = con.get("controllers", list(DEFAULT_CONTROLLERS))
     if not isinstance(names, list) or not names or any(n not in CONTROLLERS for n in names):
         err.fail(f"[controller] controllers must be a non-empty list from "
                  f"{', '.join(CONTROLLERS)}, got {names!r}")
+    if settings.prediction_forces != "quadrature" and "nmpc" in names:
+        err.fail(f"[controller] prediction_forces = {settings.prediction_forces!r} serves rti "
+                 f"and rti-c only: remove nmpc from controllers")
     baseline_torque = err.number(con.get("baseline_torque", settings.torque_max),
                                  "[controller] baseline_torque")
     pi = tuple(err.number(con.get(k, d), f"[controller] {k}")
                for k, d in (("pi_slip", 0.3), ("pi_gain", 5.0), ("pi_integral_gain", 10.0)))
-    from ...mpc.rti import QP_BACKENDS
+    from ...mpc.rti import DEFAULT_QP_BACKEND, QP_BACKENDS
 
-    backend = con.get("rti_qp_backend", QP_BACKENDS[0])
+    backend = con.get("rti_qp_backend", DEFAULT_QP_BACKEND)
     if backend not in QP_BACKENDS:
         err.fail(f"[controller] rti_qp_backend must be one of "
                  f"{', '.join(repr(b) for b in QP_BACKENDS)}, got {backend!r}")
@@ -146,13 +160,15 @@ def parse(err, table, common) -> MPCProblem:
 def build_controllers(problem: MPCProblem) -> list:
     """The controllers named in the problem, in its order."""
     from ...mpc.baselines import ConstantTorque, SlipPI
+    from ...mpc.ccontroller import CController
     from ...mpc.nmpc import NMPC
     from ...mpc.rti import RTI
 
     st = problem.settings
     make = {"baseline": lambda: ConstantTorque(st, problem.baseline_torque),
             "pi": lambda: SlipPI(st, problem.pi[0], problem.pi[1], problem.pi[2]),
-            "nmpc": lambda: NMPC(st), "rti": lambda: RTI(st, qp_backend=problem.rti_qp_backend)}
+            "nmpc": lambda: NMPC(st), "rti": lambda: RTI(st, qp_backend=problem.rti_qp_backend),
+            "rti-c": lambda: CController(st)}
     return [make[name]() for name in problem.controllers]
 
 
@@ -162,8 +178,12 @@ def solve(problem: MPCProblem, progress) -> Solved:
     from ...mpc.figures import closed_loop_figure
     from ...mpc.simulate import simulate
 
-    runs = [simulate(c, problem.scenario) for c in build_controllers(problem)]
+    controllers = build_controllers(problem)
+    runs = [simulate(c, problem.scenario) for c in controllers]
     metrics = {r.controller: r.metrics() for r in runs}
+    c_times = {c.name: np.asarray(c.c_step_us) for c in controllers if hasattr(c, "c_step_us")}
+    for name, us in c_times.items():  # the C controller's step, timed in C
+        metrics[name]["c_step_us"] = {"median": float(np.median(us)), "max": float(us.max())}
     results = {"controllers": metrics}
     head = (f"  {'controller':<10} {'stuck':>5} {'max h/r':>8} {'limit':>7} {'viol.':>5} "
             f"{'dist. m':>8} {'median ms':>9} {'max ms':>8} {'fail':>4}")
@@ -174,6 +194,10 @@ def solve(problem: MPCProblem, progress) -> Solved:
                      f"{m['sinkage_ratio_limit']:7.4f} {m['limit_violations']:5d} "
                      f"{m['distance']:8.3f} {t['median']:9.3f} {t['max']:8.3f} "
                      f"{m['failures']:4d}")
+    for name in c_times:
+        t = metrics[name]["c_step_us"]
+        lines.append(f"  {name}: step measured in C (clock_gettime): median {t['median']:.1f} us, "
+                     f"max {t['max']:.1f} us")
     st, sc = problem.settings, problem.scenario
     inputs = {"wheel": dataclasses.asdict(problem.wheel), "soil": problem.soil.as_dict(),
               "horizon": st.horizon, "dt": st.dt, "margin": st.margin,
@@ -181,7 +205,8 @@ def solve(problem: MPCProblem, progress) -> Solved:
               "external_force": [list(p) for p in sc.external_force],
               "soil_changes": [[t, s.name] for t, s in sc.soil_changes],
               "mismatch": dict(sc.mismatch), "controllers": list(problem.controllers),
-              "rti_qp_backend": problem.rti_qp_backend}
+              "rti_qp_backend": problem.rti_qp_backend,
+              "prediction_forces": st.prediction_forces}
     files = []
     if "png" in problem.output.formats:
         fig = closed_loop_figure(runs, problem.title)
