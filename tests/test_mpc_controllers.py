@@ -168,7 +168,7 @@ def test_rti_programming_error_propagates(backend, error, monkeypatch):
 def test_rti_solution_none_is_a_failed_step(monkeypatch):
     # a QP solver that reports success but returns no solution: a failed step
     args = (STATE, 3.0, 0.1, 3.0, LUNAR, BOUND)
-    solver = rti.RTI(SETTINGS)
+    solver = rti.RTI(SETTINGS, qp_backend="qpsolvers")
     first = solver.step(*args)
     problem, solve_problem = solver._qpsolvers
 
@@ -231,7 +231,7 @@ def test_rti_backends_give_the_same_torque():
     scale = codegen.variable_scale(SETTINGS)
     for eps, torque_tol, z_tol in ((1e-8, 1e-5, 1e-4), (1e-4, 3e-2, 3e-2)):
         opts = {"eps_abs": eps, "eps_rel": eps}
-        a = rti.RTI(SETTINGS, osqp_options=opts)
+        a = rti.RTI(SETTINGS, qp_backend="qpsolvers", osqp_options=opts)
         b = rti.RTI(SETTINGS, qp_backend="osqp", osqp_options=opts)
         for _ in range(4):
             b._w = None if a._w is None else a._w.copy()  # the same linearisation point

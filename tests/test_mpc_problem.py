@@ -54,7 +54,7 @@ def test_rti_qp_backend_reaches_the_controller(backend):
         changes["controller"]["rti_qp_backend"] = backend
     p = parse_problem(_table(**changes), "x.toml")
     (rti,) = build_controllers(p)
-    assert rti.qp_backend == (backend or "qpsolvers")  # qpsolvers unless asked
+    assert rti.qp_backend == (backend or "osqp")  # the persistent OSQP solver unless asked
 
 
 @pytest.mark.slow
