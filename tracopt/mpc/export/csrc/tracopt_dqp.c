@@ -290,7 +290,7 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
     q->ge[j] = qv[tracopt_mpc_e_index[j]];
   }
   /* 3. inequality rows: C_r = M_rX T + M_rU, bounds shifted by M_rX s; the sides */
-  q->n_sides = 0;
+  q->n_sides = q->n_lower = 0;
   for (r = NB; r < NM; ++r) {
     const int ri = r - NB, kind = q->row_kind[ri], gr = q->row_group[ri];
     double off = 0;
@@ -333,11 +333,14 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
       }
     }
     q->hu[ri] = u[r] < BIG ? 1.0 : 0.0;
-    q->hl[ri] = l[r] > -BIG ? 1.0 : 0.0;
     q->bu[ri] = u[r] < BIG ? u[r] - off : 0;
-    q->bl[ri] = l[r] > -BIG ? off - l[r] : 0;
-    q->n_sides += (u[r] < BIG) + (l[r] > -BIG);
+    q->n_sides += u[r] < BIG;
+    if (l[r] > -BIG) {
+      q->lrow[q->n_lower] = ri;
+      q->bl[q->n_lower++] = off - l[r];
+    }
   }
+  q->n_sides += q->n_lower;
   return TRACOPT_DQP_SOLVED;
 }
 
@@ -402,9 +405,9 @@ static double direction(tracopt_dqp *q, double amax) {
   int i, j, k, g;
   const int ng = q->ng;
   double bu[NU], a = amax;
-  for (i = 0; i < NI; ++i)
-    q->psi[i] = q->hu[i] * (q->lu[i] * q->rpu[i] - q->rcu[i]) * q->isu[i]
-              - q->hl[i] * (q->ll[i] * q->rpl[i] - q->rcl[i]) * q->isl[i];
+  const int nl = q->n_lower;
+  for (i = 0; i < NI; ++i) q->psi[i] = (q->lu[i] * q->rpu[i] - q->rcu[i]) * q->isu[i];
+  for (k = 0; k < nl; ++k) q->psi[q->lrow[k]] -= (q->ll[k] * q->rpl[k] - q->rcl[k]) * q->isl[k];
   for (j = 0; j < NE; ++j) q->be[j] = -q->rd_e[j];
   for (k = 0; k < q->n_slacked; ++k) {
     i = q->slacked[k];
@@ -448,17 +451,19 @@ static double direction(tracopt_dqp *q, double amax) {
   }
   for (i = 0; i < NI; ++i) {
     const double dsu = q->hu[i] * (-q->rpu[i] - q->cdy[i]);
-    const double dsl = q->hl[i] * (-q->rpl[i] + q->cdy[i]);
     const double dlu = (-q->rcu[i] - q->lu[i] * dsu) * q->isu[i];
-    const double dll = (-q->rcl[i] - q->ll[i] * dsl) * q->isl[i];
     q->dsu[i] = dsu;
-    q->dsl[i] = dsl;
     q->dlu[i] = dlu;
-    q->dll[i] = dll;
     if (dsu < 0 && -q->su[i] > a * dsu) a = -q->su[i] / dsu;
-    if (dsl < 0 && -q->sl[i] > a * dsl) a = -q->sl[i] / dsl;
     if (dlu < 0 && -q->lu[i] > a * dlu) a = -q->lu[i] / dlu;
-    if (dll < 0 && -q->ll[i] > a * dll) a = -q->ll[i] / dll;
+  }
+  for (k = 0; k < nl; ++k) {
+    const double dsl = -q->rpl[k] + q->cdy[q->lrow[k]];
+    const double dll = (-q->rcl[k] - q->ll[k] * dsl) * q->isl[k];
+    q->dsl[k] = dsl;
+    q->dll[k] = dll;
+    if (dsl < 0 && -q->sl[k] > a * dsl) a = -q->sl[k] / dsl;
+    if (dll < 0 && -q->ll[k] > a * dll) a = -q->ll[k] / dll;
   }
   return a;
 }
@@ -470,8 +475,11 @@ static void newton_matrix(tracopt_dqp *q) {
   double tmp[NI], w[NI];
   for (i = 0; i < NI; ++i) {
     q->isu[i] = 1.0 / q->su[i];
-    q->isl[i] = 1.0 / q->sl[i];
-    w[i] = q->lu[i] * q->isu[i] + q->ll[i] * q->isl[i];
+    w[i] = q->lu[i] * q->isu[i];
+  }
+  for (k = 0; k < q->n_lower; ++k) {
+    q->isl[k] = 1.0 / q->sl[k];
+    w[q->lrow[k]] += q->ll[k] * q->isl[k];
   }
   for (j = 0; j < NE; ++j) q->D[j] = q->He[j];
   for (k = 0; k < q->n_bound; ++k) {  /* D_j without the dense rows of slack j */
@@ -524,6 +532,7 @@ static void newton_matrix(tracopt_dqp *q) {
 
 int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
   int it, i, j, k;
+  const int nl = q->n_lower;
   const double inv_n = q->n_sides > 0 ? 1.0 / q->n_sides : 0;
   double lr[NI];
   memset(q->zu, 0, sizeof q->zu);
@@ -531,9 +540,11 @@ int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
   memset(q->cy, 0, sizeof q->cy);
   for (i = 0; i < NI; ++i) {  /* at y = 0: the bound gap, at least 1; missing sides 1, 0 */
     q->su[i] = q->hu[i] > 0 && q->bu[i] > 1 ? q->bu[i] : 1;
-    q->sl[i] = q->hl[i] > 0 && q->bl[i] > 1 ? q->bl[i] : 1;
     q->lu[i] = q->hu[i];
-    q->ll[i] = q->hl[i];
+  }
+  for (k = 0; k < nl; ++k) {
+    q->sl[k] = q->bl[k] > 1 ? q->bl[k] : 1;
+    q->ll[k] = 1;
   }
   q->status = TRACOPT_DQP_MAX_ITER;
   q->iter = 0;
@@ -542,13 +553,18 @@ int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
     /* residuals */
     for (i = 0; i < NI; ++i) {
       const double pu = q->hu[i] * (q->cy[i] + q->su[i] - q->bu[i]);
-      const double pl = q->hl[i] * (-q->cy[i] + q->sl[i] - q->bl[i]);
       q->rpu[i] = pu;
-      q->rpl[i] = pl;
       if (fabs(pu) > rp) rp = fabs(pu);
+      mu += q->su[i] * q->lu[i];
+      lr[i] = q->lu[i];
+    }
+    for (k = 0; k < nl; ++k) {
+      const int r = q->lrow[k];
+      const double pl = -q->cy[r] + q->sl[k] - q->bl[k];
+      q->rpl[k] = pl;
       if (fabs(pl) > rp) rp = fabs(pl);
-      mu += q->su[i] * q->lu[i] + q->sl[i] * q->ll[i];
-      lr[i] = q->lu[i] - q->ll[i];
+      mu += q->sl[k] * q->ll[k];
+      lr[r] -= q->ll[k];
     }
     mu *= inv_n;
     for (i = 0; i < NU; ++i) {  /* g + H zu, H symmetric from its lower triangle */
@@ -585,23 +601,22 @@ int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
     newton_matrix(q);
     if (cholesky(q->L, q->Ldiag_inv)) { q->status = TRACOPT_DQP_NUMERICAL; break; }
     /* predictor (affine scaling) */
-    for (i = 0; i < NI; ++i) {
-      q->rcu[i] = q->su[i] * q->lu[i];
-      q->rcl[i] = q->sl[i] * q->ll[i];
-    }
+    for (i = 0; i < NI; ++i) q->rcu[i] = q->su[i] * q->lu[i];
+    for (k = 0; k < nl; ++k) q->rcl[k] = q->sl[k] * q->ll[k];
     alpha = direction(q, 1.0);
     mu_aff = 0;
     for (i = 0; i < NI; ++i)
-      mu_aff += (q->su[i] + alpha * q->dsu[i]) * (q->lu[i] + alpha * q->dlu[i])
-              + (q->sl[i] + alpha * q->dsl[i]) * (q->ll[i] + alpha * q->dll[i]);
+      mu_aff += (q->su[i] + alpha * q->dsu[i]) * (q->lu[i] + alpha * q->dlu[i]);
+    for (k = 0; k < nl; ++k)
+      mu_aff += (q->sl[k] + alpha * q->dsl[k]) * (q->ll[k] + alpha * q->dll[k]);
     mu_aff *= inv_n;
     sigma = mu_aff / mu;
     sigma = sigma * sigma * sigma;
     /* corrector */
-    for (i = 0; i < NI; ++i) {
+    for (i = 0; i < NI; ++i)
       q->rcu[i] = q->hu[i] * (q->su[i] * q->lu[i] + q->dsu[i] * q->dlu[i] - sigma * mu);
-      q->rcl[i] = q->hl[i] * (q->sl[i] * q->ll[i] + q->dsl[i] * q->dll[i] - sigma * mu);
-    }
+    for (k = 0; k < nl; ++k)
+      q->rcl[k] = q->sl[k] * q->ll[k] + q->dsl[k] * q->dll[k] - sigma * mu;
     alpha = 0.995 * direction(q, 1.0 / 0.995);
     if (alpha > 1) alpha = 1;
     for (i = 0; i < NU; ++i) q->zu[i] += alpha * q->dzu[i];
@@ -609,9 +624,11 @@ int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
     for (i = 0; i < NI; ++i) {
       q->cy[i] += alpha * q->cdy[i];
       q->su[i] += alpha * q->dsu[i];
-      q->sl[i] += alpha * q->dsl[i];
       q->lu[i] += alpha * q->dlu[i];
-      q->ll[i] += alpha * q->dll[i];
+    }
+    for (k = 0; k < nl; ++k) {
+      q->sl[k] += alpha * q->dsl[k];
+      q->ll[k] += alpha * q->dll[k];
     }
   }
   /* the solution of the sparse QP */

@@ -92,11 +92,11 @@ typedef struct {
   double He[TRACOPT_DQP_NE], ge[TRACOPT_DQP_NE];
   double CT[TRACOPT_DQP_NU][TRACOPT_DQP_NI];  /* C of the groups, by columns */
   double row_sign[TRACOPT_DQP_NI], ce[TRACOPT_DQP_NI], sc[TRACOPT_DQP_NI][2];
-  /* the two sides of each row: C_r y + su = bu (upper), -C_r y + sl = bl (lower), slacks
-   * su, sl >= 0 with multipliers lu, ll >= 0; a missing side has mask hu (hl) = 0 and
-   * stays at su = 1, lu = 0 */
-  int n_sides;
-  double hu[TRACOPT_DQP_NI], hl[TRACOPT_DQP_NI], bu[TRACOPT_DQP_NI], bl[TRACOPT_DQP_NI];
+  /* the sides of the rows: C_r y + su = bu (upper side, every row; a missing one has
+   * mask hu = 0 and stays at su = 1, lu = 0), -C_r y + sl = bl (lower sides, only the
+   * rows lrow[0 .. n_lower-1]); slacks su, sl >= 0, multipliers lu, ll >= 0 */
+  int n_sides, n_lower, lrow[TRACOPT_DQP_NI];
+  double hu[TRACOPT_DQP_NI], bu[TRACOPT_DQP_NI], bl[TRACOPT_DQP_NI];
   /* row lists by kind, and the rows with a slack */
   int n_dense, dense[TRACOPT_DQP_NI], n_short, shortr[TRACOPT_DQP_NI];
   int n_slacked, slacked[TRACOPT_DQP_NI], n_bound, bound[TRACOPT_DQP_NI];
