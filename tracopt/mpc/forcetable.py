@@ -167,8 +167,8 @@ def table_layout(dyn) -> TableLayout:
     --------
     >>> from tracopt.mpc.dynamics import WheelDynamics
     >>> lay = table_layout(WheelDynamics())
-    >>> lay.forces, lay.size, round(float(lay.angle[0]), 4)
-    (('drawbar_pull', 'torque'), 2048, 0.1001)
+    >>> lay.forces, lay.size, round(float(lay.angle[0]), 5)  # acos(1 - 0.005)
+    (('drawbar_pull', 'torque'), 2048, 0.10004)
     """
     forces = ("drawbar_pull", "torque") + (("vertical_force",) if dyn.sinkage_model == "load"
                                            else ())
