@@ -141,6 +141,8 @@ int tracopt_mpc_step(tracopt_mpc_mem *mem, const double x[3], double u_prev,
   mem->res[5] = mem->hb;
   if (tracopt_mpc_qpdata(mem->arg, mem->res, mem->iw, mem->work, 0)) {
     st = TRACOPT_DQP_NUMERICAL;
+    qp->iter = 0;  /* no solve: info reports 0 iterations and residuals */
+    qp->res_d = qp->res_p = qp->mu = 0;
   } else {
     /* l <= M z <= u: gathers */
     for (i = 0; i < TRACOPT_MPC_NNZ_M; ++i) mem->Mx[i] = mem->ga[tracopt_mpc_m_perm[i]];
