@@ -92,7 +92,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="the project folder (new or empty)")
     p.add_argument("--force", action="store_true", help="replace a non-empty --out folder")
     p.add_argument("--cflags", default=None,
-                   help="default CFLAGS of the exported Makefile (default: portable -O2)")
+                   help="default CFLAGS of the exported Makefile (default: portable -O3 -fno-math-errno)")
     return parser
 
 

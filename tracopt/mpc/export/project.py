@@ -29,7 +29,7 @@ from .cdata import data_sources, generate_function, scenario_source, soil_docume
 SOURCES = Path(__file__).parent / "csrc"
 #: Compiler flags of the exported Makefile: portable (no -march=native; measured wrong
 #: results of one generated function with it, docs/mpc.md), optimised.
-DEFAULT_CFLAGS = "-O2 -fno-math-errno"
+DEFAULT_CFLAGS = "-O3 -fno-math-errno"
 #: The controller library's sources (the demo adds demo.c, the clock and the plant).
 LIBRARY = ("tracopt_mpc.c", "tracopt_dqp.c", "tracopt_mpc_data.c", "tracopt_mpc_qpdata.c")
 _SAFE_FLAGS = re.compile(r"^[\w\-=.,+/: ]*$")
