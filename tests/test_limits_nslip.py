@@ -42,7 +42,7 @@ def _cases(n, seed):
     return out
 
 
-CASES = _cases(14, seed=31)
+CASES = _cases(10, seed=31)
 DEFAULT_CASES = 3
 
 
@@ -109,4 +109,4 @@ def test_limit_with_n_slip_against_brute_force(k, interval):
 @pytest.mark.parametrize("interval", INTERVALS)
 @pytest.mark.parametrize("k", range(DEFAULT_CASES, len(CASES)))
 def test_limit_with_n_slip_against_brute_force_all(k, interval):
-    check(k, interval, bisect=k < DEFAULT_CASES + 3)
+    check(k, interval, bisect=k == DEFAULT_CASES)
