@@ -8,10 +8,15 @@ soil differs from the controller's by a ``mismatch`` (parameter overrides), and 
 soil changes at given times (both plant and controller see the new soil at once when
 ``informed``, else only the plant).
 
-Each step: measure x (exactly), ask the controller for u (timed with
-``time.perf_counter``), apply u for dt. A controller's failed solve is counted; the
-controller itself applies its documented fallback input (see
-:class:`tracopt.mpc.nmpc.StepResult`), the simulation never stops on it.
+Each step: measure x (exactly, or with the scenario's sensor ``noise``: y = x +
+noise, the same seeded sequence for every controller), ask the controller for u
+(timed with ``time.perf_counter``), apply u for dt. A controller's failed solve is
+counted; the controller itself applies its documented fallback input (see
+:class:`tracopt.mpc.nmpc.StepResult`), the simulation never stops on it. A controller
+with ``knows_plant_soil`` (:class:`tracopt.mpc.adaptive.Oracle`) is given the plant's
+soil and its limit instead of the scenario's; the estimates of an adaptive controller
+(:class:`tracopt.mpc.adaptive.AdaptiveMPC`) are recorded with the truth
+(:class:`EstimationTrace`).
 """
 
 from __future__ import annotations
@@ -23,9 +28,11 @@ import numpy as np
 
 from ..common import validation as val
 from ..common.errors import InputError
+from ..limits.result import MAX_RATIO, TractiveLimitError
 from ..limits.tractive import tractive_limit
 from ..model.soil import Soil
 from .dynamics import plant_step_function, rest_sinkage, state_slip
+from .estimates import EstimationTrace
 from .ocp import OCPSettings
 
 
@@ -55,6 +62,12 @@ class Scenario:
         Whether the controller learns of a soil change.
     stuck_speed : float [m/s]
         The run ends "stuck" if the final speed is below it.
+    noise : (float, float, float)
+        Sensor noise, standard deviations of the measured speed and angular speed
+        (relative: a fraction of the true value) and sinkage (absolute [m]); zero:
+        exact measurements.
+    seed : int
+        Seed of the noise (the same sequence for every controller).
 
     Examples
     --------
@@ -76,6 +89,8 @@ class Scenario:
     mismatch: tuple = ()
     informed: bool = True
     stuck_speed: float = 0.01
+    noise: tuple = (0.0, 0.0, 0.0)
+    seed: int = 0
 
     def __post_init__(self):
         if not isinstance(self.soil, Soil):
@@ -99,6 +114,15 @@ class Scenario:
         if isinstance(self.plant_substeps, bool) or not isinstance(self.plant_substeps, int) \
                 or self.plant_substeps < 1:
             raise InputError(f"plant_substeps must be an integer >= 1, got {self.plant_substeps!r}")
+        noise = tuple(self.noise)
+        if len(noise) != 3:
+            raise InputError(f"noise must be (speed, angular_speed, sinkage) standard "
+                             f"deviations, got {self.noise!r}")
+        object.__setattr__(self, "noise", tuple(
+            val.nonnegative(f"noise of {k}", x)
+            for k, x in zip(("speed", "angular_speed", "sinkage"), noise)))
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
+            raise InputError(f"seed must be an integer, got {self.seed!r}")
 
     def force_at(self, t: float) -> float:
         """F_ext [N] at time ``t`` [s] (the last entry that has started)."""
@@ -115,6 +139,17 @@ class Scenario:
     def plant_soil(self, soil: Soil) -> Soil:
         """The plant's version of ``soil``: with the :attr:`mismatch` overrides."""
         return soil.replace(**dict(self.mismatch)) if self.mismatch else soil
+
+    def change_times(self) -> tuple:
+        """Times [s] from which the plant's soil is new: 0 and each soil change."""
+        return (0.0, *sorted(t for t, _ in self.soil_changes if t > 0.0))
+
+    def measure(self, x, rng) -> np.ndarray:
+        """A measurement of the state x with the scenario's :attr:`noise` (``rng``: numpy)."""
+        rel_v, rel_w, sd_h = self.noise
+        e = rng.standard_normal(3)
+        return np.array([x[0] * (1.0 + rel_v * e[0]), x[1] * (1.0 + rel_w * e[1]),
+                         x[2] + sd_h * e[2]])
 
 
 @cache
@@ -134,6 +169,35 @@ def sinkage_limit(wheel, soil: Soil) -> float:
     0.5651
     """
     return float(tractive_limit(wheel, soil, slip=(0.0, 1.0)).sinkage_ratio)
+
+
+@cache
+def sinkage_bound_limit(wheel, soil: Soil) -> float:
+    """:func:`sinkage_limit`, with a value for soils without a limit.
+
+    "no-limit" (the wheel still pulls at h/r = 0.995): 0.995
+    (:data:`tracopt.limits.result.MAX_RATIO`, the deepest sinkage the model is
+    evaluated at); "no-traction" (it never pulls): 0. Other failures raise.
+
+    Examples
+    --------
+    Not run here (compiles the force model on first use): lunar soil with phi 10 deg
+    higher and K halved still pulls at h/r = 0.995.
+
+    >>> import tracopt
+    >>> soil = tracopt.soils.get("lunar").replace(friction_angle=45.0,
+    ...                                           shear_deformation_modulus=0.0089)
+    >>> sinkage_bound_limit(tracopt.Wheel(0.1, 0.1), soil)  # doctest: +SKIP
+    0.995
+    """
+    try:
+        return sinkage_limit(wheel, soil)
+    except TractiveLimitError as exc:
+        if exc.status == "no-limit":
+            return MAX_RATIO
+        if exc.status == "no-traction":
+            return 0.0
+        raise
 
 
 @dataclass(frozen=True)
@@ -157,6 +221,12 @@ class ClosedLoopResult:
     failures : int
         Failed solves (fallback applied).
     statuses : tuple of str
+    stuck_speed : float [m/s]
+    true_limit : ndarray [-]
+        Tractive limit of the plant's soil at the end of each step (the soil under
+        the wheel when h/r is measured); empty for results built without it.
+    estimation : EstimationTrace or None
+        The estimates of an adaptive controller.
     """
 
     controller: str
@@ -173,6 +243,8 @@ class ClosedLoopResult:
     failures: int
     statuses: tuple = field(repr=False)
     stuck_speed: float = 0.01
+    true_limit: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    estimation: EstimationTrace | None = field(default=None, repr=False)
 
     @property
     def stuck(self) -> bool:
@@ -185,6 +257,15 @@ class ClosedLoopResult:
         return int(np.sum(self.sinkage_ratio[1:] > self.limit))
 
     @property
+    def true_limit_violations(self) -> int:
+        """Steps whose final h/r exceeds the limit of the true soil at that time.
+
+        :attr:`limit_violations` compares with the plant soil's limit at the start of
+        each step; the two differ only at steps that end after a soil change.
+        """
+        return int(np.sum(self.sinkage_ratio[1:] > self.true_limit))
+
+    @property
     def distance(self) -> float:
         """Distance travelled [m] (trapezoidal rule on v)."""
         return float(np.trapezoid(self.speed, self.time))
@@ -192,11 +273,15 @@ class ClosedLoopResult:
     def metrics(self) -> dict:
         """The JSON summary of ``tracopt run`` for this controller."""
         ms = self.solve_time * 1e3
-        return {"stuck": self.stuck, "max_sinkage_ratio": float(self.sinkage_ratio.max()),
-                "sinkage_ratio_limit": float(self.limit.min()),
-                "limit_violations": self.limit_violations, "distance": self.distance,
-                "solve_time_ms": {"median": float(np.median(ms)), "max": float(ms.max())},
-                "failures": int(self.failures)}
+        out = {"stuck": self.stuck, "max_sinkage_ratio": float(self.sinkage_ratio.max()),
+               "sinkage_ratio_limit": float(self.limit.min()),
+               "limit_violations": self.limit_violations,
+               "true_limit_violations": self.true_limit_violations, "distance": self.distance,
+               "solve_time_ms": {"median": float(np.median(ms)), "max": float(ms.max())},
+               "failures": int(self.failures)}
+        if self.estimation is not None:
+            out.update(self.estimation.metrics())
+        return out
 
 
 def initial_state(settings: OCPSettings, scenario: Scenario) -> np.ndarray:
@@ -290,14 +375,18 @@ def simulate(controller, scenario: Scenario, *, progress=None) -> ClosedLoopResu
     s0 = state_slip(dyn, [x])[0]
     u = float(np.clip(wheel_forces(dyn.wheel, scenario.plant_soil(scenario.soil), x[2], s0).torque,
                       st.torque_min, st.torque_max))
+    rng = np.random.default_rng(scenario.seed)
+    oracle = bool(getattr(controller, "knows_plant_soil", False))
+    true_lims, records = [], []
     for k in range(n):
         t = k * st.dt
         true_soil = scenario.soil_at(t)
-        model_soil = true_soil if scenario.informed else scenario.soil
         plant_soil = scenario.plant_soil(true_soil)
-        bound = (1.0 - st.margin) * sinkage_limit(dyn.wheel, model_soil)
+        model_soil = plant_soil if oracle else (true_soil if scenario.informed else scenario.soil)
+        bound = (1.0 - st.margin) * sinkage_bound_limit(dyn.wheel, model_soil)
         f_ext = scenario.force_at(t)
-        res = controller.step(x, u, scenario.speed_reference, f_ext, model_soil, bound)
+        y = scenario.measure(x, rng) if any(scenario.noise) else x
+        res = controller.step(y, u, scenario.speed_reference, f_ext, model_soil, bound)
         if not res.success:
             failures += 1
         u = float(res.torque)
@@ -306,7 +395,13 @@ def simulate(controller, scenario: Scenario, *, progress=None) -> ClosedLoopResu
             raise RuntimeError(f"the plant state became non-finite at t = {t:g} s: {x}")
         xs.append(x)
         us.append(u)
-        lims.append(sinkage_limit(dyn.wheel, plant_soil))
+        lims.append(sinkage_bound_limit(dyn.wheel, plant_soil))
+        true_lims.append(sinkage_bound_limit(
+            dyn.wheel, scenario.plant_soil(scenario.soil_at((k + 1) * st.dt))))
+        estimate = getattr(res, "estimate", None)
+        if estimate is not None:
+            records.append((t, plant_soil, res))
+            bound = res.limit.bound
         bounds.append(bound)
         forces.append(f_ext)
         times.append(res.solve_time)
@@ -314,7 +409,26 @@ def simulate(controller, scenario: Scenario, *, progress=None) -> ClosedLoopResu
         if progress is not None:
             progress((k + 1) / n)
     X = np.array(xs)
+    trace = _trace(records, scenario) if records else None
     return ClosedLoopResult(
         controller.name, np.arange(n + 1) * st.dt, X[:, 0], X[:, 1], X[:, 2] / dyn.radius,
         state_slip(dyn, X), np.array(us), np.array(lims), np.array(bounds), np.array(forces),
-        np.array(times), failures, tuple(statuses), scenario.stuck_speed)
+        np.array(times), failures, tuple(statuses), scenario.stuck_speed, np.array(true_lims),
+        trace)
+
+
+def _trace(records, scenario: Scenario) -> EstimationTrace:
+    """The :class:`EstimationTrace` of (time, plant soil, AdaptiveStepResult) records."""
+    names = records[0][2].estimate.parameters
+    bands = [r.estimate.band(2.0) for _, _, r in records]
+    return EstimationTrace(
+        names, np.array([t for t, _, _ in records]),
+        np.array([r.estimate.values() for _, _, r in records]),
+        np.array([b[0] for b in bands]), np.array([b[1] for b in bands]),
+        np.array([[getattr(soil, n) for n in names] for _, soil, _ in records]),
+        np.array([r.estimate.state for _, _, r in records]),
+        np.array([r.limit.limit for _, _, r in records]),
+        np.array([r.limit.worst for _, _, r in records]),
+        np.array([r.limit.bound for _, _, r in records]),
+        np.array([r.estimator_time for _, _, r in records]),
+        np.array([r.estimate.success for _, _, r in records]), scenario.change_times())

@@ -7,12 +7,21 @@ Sections (all required, each may be empty to take the defaults):
   sinkage_time (see :class:`tracopt.mpc.dynamics.WheelDynamics`);
 * ``[controller]`` horizon, dt, margin, slip_max, torque_max, torque_rate,
   speed_weight, baseline_torque, pi_slip, pi_gain, pi_integral_gain, controllers
-  (a list from baseline, pi, nmpc, rti), rti_qp_backend ("qpsolvers", the default,
-  or "osqp": the QP back end of the RTI, see :class:`tracopt.mpc.rti.RTI`);
+  (a list from baseline, pi, nmpc, rti, oracle, adaptive-mhe, adaptive-ekf),
+  rti_qp_backend ("qpsolvers", the default, or "osqp": the QP back end of the RTI, see
+  :class:`tracopt.mpc.rti.RTI`);
+* ``[controller.estimator]`` (optional; the adaptive controllers, see
+  :class:`tracopt.mpc.augmented.EstimatorSettings`): parameters (list of soil
+  parameter names), horizon, iterations, bounds ({name = [lower, upper]}, public
+  units), prior_std and random_walk ({name = value}, coordinates),
+  measurement_noise, process_noise, initial_state_std ({speed, angular_speed,
+  sinkage}), uncertainty_factor, limit_points ({axis = grid points} of the
+  interpolated limit, :mod:`tracopt.mpc.interpolated_limit`);
 * ``[scenario]`` duration, speed_reference, external_force (a number, or a list of
-  [time, force] pairs), soil_change ({time, name} of a built-in soil), initial_speed,
-  initial_slip, plant_substeps, mismatch ({parameter = value} of the plant soil),
-  informed, stuck_speed.
+  [time, force] pairs), soil_change ({time, name} of a built-in soil, or a list of
+  them), initial_speed, initial_slip, plant_substeps, mismatch ({parameter = value}
+  of the plant soil), informed, stuck_speed, noise ({speed, angular_speed, sinkage}:
+  sensor noise, speeds relative, sinkage in m), seed.
 
 ``--json`` prints ``{"controllers": {NAME: metrics}}`` (see
 :meth:`tracopt.mpc.simulate.ClosedLoopResult.metrics`).
@@ -30,15 +39,22 @@ from ..problems import Problem, Solved
 
 SECTIONS = ("wheel", "soil", "dynamics", "controller", "scenario")
 FORMATS = ("png", "csv")
-CONTROLLERS = ("baseline", "pi", "nmpc", "rti")
+CONTROLLERS = ("baseline", "pi", "nmpc", "rti", "oracle", "adaptive-mhe", "adaptive-ekf")
+#: Controllers that need the estimator's settings and the interpolated limit.
+ADAPTIVE = ("adaptive-mhe", "adaptive-ekf")
 
 _DYNAMICS = ("mass", "inertia", "sinkage_model", "zero_slip_sinkage", "slip_sinkage", "load",
              "sinkage_time")
 _OCP = ("horizon", "dt", "margin", "slip_max", "torque_max", "torque_rate", "speed_weight")
 _CONTROLLER = _OCP + ("baseline_torque", "pi_slip", "pi_gain", "pi_integral_gain",
-                      "controllers", "rti_qp_backend")
+                      "controllers", "rti_qp_backend", "estimator")
 _SCENARIO = ("duration", "speed_reference", "external_force", "soil_change", "initial_speed",
-             "initial_slip", "plant_substeps", "mismatch", "informed", "stuck_speed")
+             "initial_slip", "plant_substeps", "mismatch", "informed", "stuck_speed", "noise",
+             "seed")
+_ESTIMATOR = ("parameters", "horizon", "iterations", "bounds", "prior_std", "random_walk",
+              "measurement_noise", "process_noise", "initial_state_std", "uncertainty_factor",
+              "limit_points")
+_SENSORS = ("speed", "angular_speed", "sinkage")
 
 
 @dataclass(frozen=True)
@@ -53,6 +69,8 @@ class MPCProblem(Problem):
     baseline_torque: float
     pi: tuple             # (slip_ref, gain, integral_gain)
     rti_qp_backend: str = "qpsolvers"
+    estimator: object = None     # EstimatorSettings
+    limit_grids: tuple = ()      # ((axis, grid values), ...) of the interpolated limit
 
 
 def parse(err, table, common) -> MPCProblem:
@@ -123,12 +141,20 @@ def parse(err, table, common) -> MPCProblem:
     else:
         kw["external_force"] = ((0.0, err.number(force, "[scenario] external_force")),)
     if "soil_change" in sc:
-        change = sc["soil_change"]
-        if not isinstance(change, dict):
-            err.fail(f"[scenario] soil_change must be a table {{time, name}}, got {change!r}")
-        err.keys(change, "[scenario] soil_change", ("time", "name"), ("time", "name"))
-        new = parse_soil(err, {"name": change["name"]}).soil
-        kw["soil_changes"] = ((err.number(change["time"], "[scenario] soil_change time"), new),)
+        changes = sc["soil_change"]
+        if isinstance(changes, dict):
+            changes = [changes]
+        if not isinstance(changes, list) or not changes:
+            err.fail(f"[scenario] soil_change must be a table {{time, name}} or a list of "
+                     f"them, got {changes!r}")
+        out = []
+        for change in changes:
+            if not isinstance(change, dict):
+                err.fail(f"[scenario] soil_change must be a table {{time, name}}, got {change!r}")
+            err.keys(change, "[scenario] soil_change", ("time", "name"), ("time", "name"))
+            new = parse_soil(err, {"name": change["name"]}).soil
+            out.append((err.number(change["time"], "[scenario] soil_change time"), new))
+        kw["soil_changes"] = tuple(sorted(out, key=lambda c: c[0]))
     if "mismatch" in sc:
         mm = sc["mismatch"]
         if not isinstance(mm, dict):
@@ -137,43 +163,137 @@ def parse(err, table, common) -> MPCProblem:
         kw["mismatch"] = tuple((k, err.number(v, f"[scenario] mismatch {k}"))
                                for k, v in mm.items())
         err.api("[scenario] mismatch", soil.soil.replace, **dict(kw["mismatch"]))
+    if "noise" in sc:
+        kw["noise"] = _sensors(err, sc["noise"], "[scenario] noise", (0.0, 0.0, 0.0))
+    if "seed" in sc:
+        kw["seed"] = err.integer(sc["seed"], "[scenario] seed", lo=0)
     scenario = err.api("[scenario]", Scenario, soil=soil.soil, **kw)
+    estimator, grids = _estimator(err, con.get("estimator", {}), settings, soil.soil)
     return MPCProblem(**common, wheel=wheel, soil=soil, settings=settings, scenario=scenario,
                       controllers=tuple(dict.fromkeys(names)), baseline_torque=baseline_torque,
-                      pi=pi, rti_qp_backend=backend)
+                      pi=pi, rti_qp_backend=backend, estimator=estimator, limit_grids=grids)
+
+
+def _sensors(err, value, where: str, defaults: tuple) -> tuple:
+    """A {speed, angular_speed, sinkage} table as a tuple (defaults for missing keys)."""
+    if not isinstance(value, dict):
+        err.fail(f"{where} must be a table {{speed, angular_speed, sinkage}}, got {value!r}")
+    err.keys(value, where, _SENSORS)
+    return tuple(err.number(value[k], f"{where} {k}") if k in value else d
+                 for k, d in zip(_SENSORS, defaults))
+
+
+def _per_parameter(err, value, where: str, names: tuple, pair: bool = False):
+    """A {parameter = value} table as a tuple in ``names`` order (None: all defaults)."""
+    from ...mpc.augmented import DEFAULT_BOUNDS, DEFAULT_PRIOR_STD, DEFAULT_RANDOM_WALK
+
+    if not isinstance(value, dict):
+        err.fail(f"{where} must be a table {{parameter = value}}, got {value!r}")
+    err.keys(value, where, names)
+    defaults = {"bounds": DEFAULT_BOUNDS, "prior_std": DEFAULT_PRIOR_STD,
+                "random_walk": DEFAULT_RANDOM_WALK}[where.split()[-1]]
+    out = []
+    for n in names:
+        if n in value:
+            v = value[n]
+            if pair:
+                if not isinstance(v, list) or len(v) != 2:
+                    err.fail(f"{where} {n} must be a [lower, upper] pair, got {v!r}")
+                v = (err.number(v[0], f"{where} {n} lower"), err.number(v[1], f"{where} {n} upper"))
+            else:
+                v = err.number(v, f"{where} {n}")
+        elif n in defaults:
+            v = defaults[n]
+        else:
+            err.fail(f"{where} must give {n} (no default)")
+        out.append(v)
+    return tuple(out)
+
+
+def _estimator(err, sec, settings, soil) -> tuple:
+    """[controller.estimator]: (EstimatorSettings, grids of the interpolated limit)."""
+    from ...mpc.augmented import EstimatorSettings
+    from ...mpc.interpolated_limit import AXES, DEFAULT_POINTS, default_grid
+
+    where = "[controller.estimator]"
+    if not isinstance(sec, dict):
+        err.fail(f"{where} must be a table, got {sec!r}")
+    err.keys(sec, where, _ESTIMATOR)
+    kw = {}
+    names = sec.get("parameters", ["friction_angle", "shear_deformation_modulus"])
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        err.fail(f"{where} parameters must be a list of soil parameter names, got {names!r}")
+    kw["parameters"] = names = tuple(names)
+    for key in ("horizon", "iterations"):
+        if key in sec:
+            kw[key] = err.integer(sec[key], f"{where} {key}")
+    if "uncertainty_factor" in sec:
+        kw["uncertainty_factor"] = err.number(sec["uncertainty_factor"],
+                                              f"{where} uncertainty_factor")
+    est_defaults = EstimatorSettings.__dataclass_fields__
+    for key in ("measurement_noise", "process_noise", "initial_state_std"):
+        if key in sec:
+            kw[key] = _sensors(err, sec[key], f"{where} {key}", est_defaults[key].default)
+    for key in ("bounds", "prior_std", "random_walk"):
+        if key in sec:
+            kw[key] = _per_parameter(err, sec[key], f"{where} {key}", names, pair=key == "bounds")
+    est = err.api(where, EstimatorSettings, dynamics=settings.dynamics, dt=settings.dt, **kw)
+    points = sec.get("limit_points", {})
+    if not isinstance(points, dict):
+        err.fail(f"{where} limit_points must be a table {{axis = points}}, got {points!r}")
+    axes = tuple(a for a in AXES if a in est.parameters)
+    err.keys(points, f"{where} limit_points", axes)
+    grids = []
+    for a in axes:
+        k = err.integer(points.get(a, DEFAULT_POINTS[a]), f"{where} limit_points {a}", lo=4)
+        lo, hi = est.bounds[est.parameters.index(a)]
+        grids.append((a, tuple(float(x) for x in err.api(where, default_grid, a, lo, hi, k))))
+    for a, b in zip(est.parameters, est.bounds):
+        if not b[0] <= getattr(soil, a) <= b[1]:
+            err.fail(f"{where} bounds of {a} ({b[0]:g}, {b[1]:g}) must contain the [soil] "
+                     f"value {getattr(soil, a):g}")
+    return est, tuple(grids)
 
 
 def build_controllers(problem: MPCProblem) -> list:
     """The controllers named in the problem, in its order."""
+    from ...mpc.adaptive import AdaptiveMPC, Oracle
     from ...mpc.baselines import ConstantTorque, SlipPI
+    from ...mpc.ekf import ExtendedKalmanFilter
+    from ...mpc.mhe import MovingHorizonEstimator
     from ...mpc.nmpc import NMPC
     from ...mpc.rti import RTI
 
     st = problem.settings
+    nominal = problem.scenario.soil
+    limit = []  # built once, on first use, for both adaptive controllers
+
+    def adaptive(estimator):
+        if not limit:
+            from ...mpc.interpolated_limit import interpolated_limit
+
+            limit.append(interpolated_limit(st.dynamics.wheel, nominal, problem.limit_grids))
+        return AdaptiveMPC(st, estimator(problem.estimator, nominal), limit[0])
+
     make = {"baseline": lambda: ConstantTorque(st, problem.baseline_torque),
             "pi": lambda: SlipPI(st, problem.pi[0], problem.pi[1], problem.pi[2]),
-            "nmpc": lambda: NMPC(st), "rti": lambda: RTI(st, qp_backend=problem.rti_qp_backend)}
+            "nmpc": lambda: NMPC(st), "rti": lambda: RTI(st, qp_backend=problem.rti_qp_backend),
+            "oracle": lambda: Oracle(st),
+            "adaptive-mhe": lambda: adaptive(MovingHorizonEstimator),
+            "adaptive-ekf": lambda: adaptive(ExtendedKalmanFilter)}
     return [make[name]() for name in problem.controllers]
 
 
 def solve(problem: MPCProblem, progress) -> Solved:
-    """Simulate the scenario with each controller; the metrics, the figure and the CSV."""
+    """Simulate the scenario with each controller; the metrics, the figures and the CSVs."""
     from ...common.io import atomic_savefig, atomic_write_text, csv_text
-    from ...mpc.figures import closed_loop_figure
+    from ...mpc.figures import closed_loop_figure, estimation_figure
     from ...mpc.simulate import simulate
 
     runs = [simulate(c, problem.scenario) for c in build_controllers(problem)]
     metrics = {r.controller: r.metrics() for r in runs}
     results = {"controllers": metrics}
-    head = (f"  {'controller':<10} {'stuck':>5} {'max h/r':>8} {'limit':>7} {'viol.':>5} "
-            f"{'dist. m':>8} {'median ms':>9} {'max ms':>8} {'fail':>4}")
-    lines = [head]
-    for name, m in metrics.items():
-        t = m["solve_time_ms"]
-        lines.append(f"  {name:<10} {m['stuck']!s:>5} {m['max_sinkage_ratio']:8.4f} "
-                     f"{m['sinkage_ratio_limit']:7.4f} {m['limit_violations']:5d} "
-                     f"{m['distance']:8.3f} {t['median']:9.3f} {t['max']:8.3f} "
-                     f"{m['failures']:4d}")
+    lines = _table(metrics)
     st, sc = problem.settings, problem.scenario
     inputs = {"wheel": dataclasses.asdict(problem.wheel), "soil": problem.soil.as_dict(),
               "horizon": st.horizon, "dt": st.dt, "margin": st.margin,
@@ -182,10 +302,21 @@ def solve(problem: MPCProblem, progress) -> Solved:
               "soil_changes": [[t, s.name] for t, s in sc.soil_changes],
               "mismatch": dict(sc.mismatch), "controllers": list(problem.controllers),
               "rti_qp_backend": problem.rti_qp_backend}
+    adaptive = [r for r in runs if r.estimation is not None]
+    if adaptive:
+        est = problem.estimator
+        inputs.update({"noise": list(sc.noise), "seed": sc.seed,
+                       "estimator": {"parameters": list(est.parameters),
+                                     "horizon": est.horizon, "iterations": est.iterations,
+                                     "bounds": [list(b) for b in est.bounds],
+                                     "uncertainty_factor": est.uncertainty_factor}})
     files = []
     if "png" in problem.output.formats:
         fig = closed_loop_figure(runs, problem.title)
         files.append(("closed_loop.png", lambda path: atomic_savefig(fig, path, dpi=100)))
+        if adaptive:
+            efig = estimation_figure(adaptive, problem.title)
+            files.append(("estimates.png", lambda path: atomic_savefig(efig, path, dpi=100)))
     if "csv" in problem.output.formats:
         text = csv_text(["controller", "time", "speed", "angular_speed", "slip", "sinkage_ratio",
                           "torque", "limit"],
@@ -194,4 +325,47 @@ def solve(problem: MPCProblem, progress) -> Solved:
                                                                   r.torque, r.limit))]
                           for r in runs for k in range(r.time.size - 1)])
         files.append(("closed_loop.csv", lambda path: atomic_write_text(path, text)))
+        if adaptive:
+            etext = _estimates_csv(adaptive, csv_text)
+            files.append(("estimates.csv", lambda path: atomic_write_text(path, etext)))
     return Solved(runs, inputs, results, lines, files)
+
+
+def _table(metrics: dict) -> list:
+    """The text summary: one line a controller."""
+    head = (f"  {'controller':<12} {'stuck':>5} {'max h/r':>8} {'limit':>7} {'viol.':>5} "
+            f"{'true v.':>7} {'dist. m':>8} {'median ms':>9} {'max ms':>8} {'fail':>4}"
+            f" {'est. ms':>8} {'phi err':>8} {'K err':>7}")
+    lines = [head]
+    for name, m in metrics.items():
+        t = m["solve_time_ms"]
+        line = (f"  {name:<12} {m['stuck']!s:>5} {m['max_sinkage_ratio']:8.4f} "
+                f"{m['sinkage_ratio_limit']:7.4f} {m['limit_violations']:5d} "
+                f"{m['true_limit_violations']:7d} {m['distance']:8.3f} {t['median']:9.3f} "
+                f"{t['max']:8.3f} {m['failures']:4d}")
+        if "estimate_error" in m:
+            e = m["estimate_error"]
+            line += (f" {m['estimator_time_ms']['median']:8.3f} "
+                     f"{e['friction_angle']:+8.2f} {e['shear_deformation_modulus']:+7.1%}")
+        lines.append(line)
+    return lines
+
+
+def _estimates_csv(runs, csv_text) -> str:
+    """One row a step and adaptive controller: estimates, 2-sigma bands, truth, limits."""
+    names = runs[0].estimation.parameters
+    header = (["controller", "time"]
+              + [f"{n}{suffix}" for n in names for suffix in ("", "_lower", "_upper", "_true")]
+              + ["estimated_limit", "worst_limit", "bound", "true_limit", "estimator_ms",
+                 "estimator_success"])
+    rows = []
+    for r in runs:
+        e = r.estimation
+        for k in range(e.time.size):
+            rows.append([r.controller, float(e.time[k]),
+                         *[float(a[k, j]) for j in range(len(names))
+                           for a in (e.values, e.lower, e.upper, e.truth)],
+                         float(e.limit[k]), float(e.worst[k]), float(e.bound[k]),
+                         float(r.limit[k]), float(e.estimator_time[k] * 1e3),
+                         bool(e.success[k])])
+    return csv_text(header, rows)
