@@ -10,14 +10,24 @@ Model -> OCP -> solvers -> simulation:
 * :mod:`~tracopt.mpc.nmpc` (IPOPT), :mod:`~tracopt.mpc.rti` (real-time iteration, OSQP
   via qpsolvers or one persistent OSQP solver), :mod:`~tracopt.mpc.codegen` (generated C code),
   :mod:`~tracopt.mpc.baselines` (constant torque, PI slip control);
-* :mod:`~tracopt.mpc.simulate`: closed loop against a higher-fidelity plant;
+* :mod:`~tracopt.mpc.augmented`, :mod:`~tracopt.mpc.mhe`, :mod:`~tracopt.mpc.ekf`,
+  :mod:`~tracopt.mpc.boxqp`: online estimation of the states and soil parameters;
+  :mod:`~tracopt.mpc.interpolated_limit`: the tractive limit over the soil
+  parameters; :mod:`~tracopt.mpc.adaptive`: the soil-adaptive MPC and the oracle;
+* :mod:`~tracopt.mpc.simulate`: closed loop against a higher-fidelity plant
+  (:mod:`~tracopt.mpc.estimates`: the estimates against the truth);
 * :mod:`~tracopt.app.kinds.mpc`: the ``mpc`` kind of ``tracopt run``.
 
 See docs/mpc.md.
 """
 
+from .adaptive import AdaptiveMPC, Oracle
+from .augmented import EstimatorSettings
 from .baselines import ConstantTorque, SlipPI
 from .dynamics import WheelDynamics
+from .ekf import ExtendedKalmanFilter
+from .interpolated_limit import InterpolatedLimit
+from .mhe import MovingHorizonEstimator
 from .nmpc import NMPC
 from .ocp import OCPSettings
 from .rti import RTI
@@ -25,4 +35,6 @@ from .simulate import ClosedLoopResult, Scenario, simulate, sinkage_limit
 from .step import StepResult
 
 __all__ = ["NMPC", "RTI", "ClosedLoopResult", "ConstantTorque", "OCPSettings", "Scenario",
-           "SlipPI", "StepResult", "WheelDynamics", "simulate", "sinkage_limit"]
+           "SlipPI", "StepResult", "WheelDynamics", "simulate", "sinkage_limit",
+           "AdaptiveMPC", "EstimatorSettings", "ExtendedKalmanFilter", "InterpolatedLimit",
+           "MovingHorizonEstimator", "Oracle"]

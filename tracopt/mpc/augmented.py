@@ -76,7 +76,7 @@ def to_coordinate(name: str, value: float) -> float:
     >>> round(to_coordinate("friction_angle", 35.0), 6), round(to_coordinate("cohesion", 170.0), 6)
     (0.610865, 0.17)
     >>> round(to_coordinate("shear_deformation_modulus", 0.0178), 6)
-    -4.028556
+    -4.028557
     """
     v = float(value)
     if name == "friction_angle":
@@ -93,7 +93,7 @@ def from_coordinate(name: str, coordinate):
 
     Examples
     --------
-    >>> round(from_coordinate("friction_angle", to_coordinate("friction_angle", 35.0)), 12)
+    >>> float(round(from_coordinate("friction_angle", to_coordinate("friction_angle", 35.0)), 12))
     35.0
     """
     if name == "friction_angle":
@@ -142,7 +142,8 @@ class EstimatorSettings:
         Prior standard deviation of the first state beyond the measurement's [m/s,
         rad/s, m].
     horizon : int
-        Samples of the MHE window minus one (N intervals, N + 1 measurements).
+        Samples of the MHE window minus one (N intervals, N + 1 measurements; 20 = 2 s
+        by default).
     iterations : int
         Gauss–Newton iterations of the MHE per sample (1: real-time iteration).
     uncertainty_factor : float
@@ -151,15 +152,18 @@ class EstimatorSettings:
     dt : float [s]
         Sampling period (= the control period).
     substeps : int
-        RK4 steps per interval of the estimators' model.
+        RK4 steps per interval of the estimators' model. Two by default: one RK4 step
+        of 0.1 s is unstable where the wheel's spin is stiff (|lambda| dt > 2.8; lunar
+        soil with phi 45 deg and K 8.9 mm on the nominal wheel has lambda = -31 1/s at
+        s = 0.1), and a prior on such a soil then makes the EKF diverge.
     quadrature : QuadratureOptions
         Quadrature of the model (the OCP's prediction quadrature by default).
 
     Examples
     --------
     >>> st = EstimatorSettings(parameters=("friction_angle", "shear_deformation_modulus"))
-    >>> st.bounds, st.horizon
-    (((15.0, 50.0), (0.004, 0.08)), 10)
+    >>> st.bounds, st.horizon, st.substeps
+    (((15.0, 50.0), (0.004, 0.08)), 20, 2)
     >>> EstimatorSettings(parameters=("friction_angle",))
     Traceback (most recent call last):
     ...
@@ -174,11 +178,11 @@ class EstimatorSettings:
     measurement_noise: tuple = (0.01, 0.01, 5e-4)
     process_noise: tuple = (1e-4, 1e-3, 2e-5)
     initial_state_std: tuple = (0.01, 0.1, 2e-3)
-    horizon: int = 10
+    horizon: int = 20
     iterations: int = 1
     uncertainty_factor: float = 2.0
     dt: float = 0.1
-    substeps: int = 1
+    substeps: int = 2
     quadrature: QuadratureOptions = PREDICTION_QUADRATURE
 
     def __post_init__(self):

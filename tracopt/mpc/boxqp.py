@@ -77,7 +77,7 @@ def solve_box_qp(H, g, lower, upper, *, max_iter: int = 50) -> BoxQPResult:
 
     >>> r = solve_box_qp(2 * np.eye(2), np.array([-4.0, 2.0]), np.array([-np.inf, -np.inf]),
     ...                  np.array([1.0, np.inf]))
-    >>> r.step.tolist(), r.active.tolist(), r.status
+    >>> r.step.round(12).tolist(), r.active.tolist(), r.status
     ([1.0, -1.0], [1, 0], 'solved')
     """
     H, g = np.asarray(H, float), np.asarray(g, float)

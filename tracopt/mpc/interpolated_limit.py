@@ -51,7 +51,7 @@ from ..limits.result import MAX_RATIO
 from ..limits.surface import limit_surface
 from ..model.soil import Soil
 from ..model.wheel import Wheel
-from .augmented import from_coordinate, to_coordinate
+from .augmented import LOG_PARAMETERS, to_coordinate
 
 #: Axes an interpolated limit may have, in this order (those of limit_surface).
 AXES = ("friction_angle", "shear_deformation_modulus", "cohesion", "n")
@@ -219,8 +219,10 @@ def default_grid(name: str, lower: float, upper: float, points: int | None = Non
     if k < 4:
         raise InputError(f"an interpolated limit needs at least 4 grid points per axis "
                          f"(cubic B-spline), got {k} for {name}")
-    lo, hi = to_coordinate(name, lower), to_coordinate(name, upper)
-    return np.array([float(from_coordinate(name, c)) for c in np.linspace(lo, hi, k)])
+    to_coordinate(name, lower), to_coordinate(name, upper)  # validates (log: > 0)
+    if name in LOG_PARAMETERS:
+        return np.geomspace(float(lower), float(upper), k)
+    return np.linspace(float(lower), float(upper), k)
 
 
 def build_interpolated_limit(wheel: Wheel, soil: Soil, grids: dict, *,
@@ -247,6 +249,18 @@ def build_interpolated_limit(wheel: Wheel, soil: Soil, grids: dict, *,
     SolverError
         If a grid point's limit could not be established ("solver-failed",
         "not-certified").
+
+    Examples
+    --------
+    A coarse grid on lunar soil: the limit at phi = 35 deg, K = 17.8 mm (0.5651 by
+    tracopt.tractive_limit) from a 5 x 5 grid around it:
+
+    >>> import tracopt
+    >>> lim = build_interpolated_limit(tracopt.Wheel(0.1, 0.1), tracopt.soils.get("lunar"),
+    ...     {"friction_angle": [31, 33, 35, 37, 39],
+    ...      "shear_deformation_modulus": [0.012, 0.015, 0.018, 0.021, 0.024]})
+    >>> round(lim(tracopt.soils.get("lunar")), 2), lim.status.shape
+    (0.57, (5, 5))
     """
     if not isinstance(wheel, Wheel) or not isinstance(soil, Soil):
         raise InputError("an interpolated limit needs a tracopt.Wheel and a tracopt.Soil")
@@ -288,6 +302,16 @@ def interpolated_limit(wheel: Wheel, soil: Soil, grids: tuple | None = None) -> 
 
     Without ``grids``: phi and K over the estimators' default bounds
     (:data:`tracopt.mpc.augmented.DEFAULT_BOUNDS`) with :data:`DEFAULT_POINTS`.
+
+    Examples
+    --------
+    Not run here (solves the 36 x 31 surface, about a second):
+
+    >>> import tracopt
+    >>> lim = interpolated_limit(tracopt.Wheel(0.1, 0.1), tracopt.soils.get("lunar"))
+    ... # doctest: +SKIP
+    >>> lim.axes, [g.size for g in lim.grids]  # doctest: +SKIP
+    (('friction_angle', 'shear_deformation_modulus'), [36, 31])
     """
     from .augmented import DEFAULT_BOUNDS
 

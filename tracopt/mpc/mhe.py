@@ -120,6 +120,7 @@ class MovingHorizonEstimator:
                                   settings.parameter_noise()])
         self._sigma_w = np.asarray(settings.process_noise)
         self._n_theta = nth
+        self._step_limit = np.asarray(settings.prior_std, float)
         self.reset()
 
     def reset(self):
@@ -247,7 +248,11 @@ class MovingHorizonEstimator:
         Hs = H * scale[:, None] * scale[None, :]
         lo = np.full(cols, -np.inf)
         hi = np.full(cols, np.inf)
-        lo[th], hi[th] = (self._lo - theta) / scale[th], (self._hi - theta) / scale[th]
+        # theta within its bounds, and (a trust region) within one prior standard
+        # deviation of the linearisation point: no overshoot of a full step
+        step = self._step_limit
+        lo[th] = np.maximum(self._lo - theta, -step) / scale[th]
+        hi[th] = np.minimum(self._hi - theta, step) / scale[th]
         # rounding may put theta a hair outside its bounds: 0 must stay feasible
         lo, hi = np.minimum(lo, 0.0), np.maximum(hi, 0.0)
         qp = solve_box_qp(Hs, g * scale, lo, hi)

@@ -1,0 +1,96 @@
+"""Per-step time of the online estimators (MHE, EKF), against baselines run in the same process.
+
+The closed loop of the MPC told the true soil ("oracle") runs once on a scenario of
+issue 15 (default problems/mpc-adaptive-wrong-soil.toml, ``--steps`` steps); its noisy
+measurements (the scenario's seeded sensor noise), torques and rail forces are
+replayed through each estimator variant: MHE (one Gauss-Newton step a sample,
+generated C model) at horizons N = 10, 20, 30, and the EKF. The time of each update
+(time.perf_counter around ``update`` only) is recorded; printed are the median and the
+max over the updates after the window is full (the first N samples excluded for the
+MHE, the first one for the EKF), the failures, and the ratios against two baselines
+measured in this process: the PI slip controller's step on the same states, and the
+oracle NMPC's step (IPOPT) of the recorded loop. The load average is printed before
+and after (the machine may be shared). Issue 15's targets: MHE median <= 5 ms at a
+horizon >= 10 samples, EKF median <= 0.2 ms.
+
+    python benchmarks/bench_adaptive.py [--problem FILE] [--steps 100]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from tracopt.app.kinds.mpc import build_controllers
+from tracopt.app.problems import load_problem
+from tracopt.mpc import SlipPI, simulate
+from tracopt.mpc.ekf import ExtendedKalmanFilter
+from tracopt.mpc.mhe import MovingHorizonEstimator
+
+ROOT = Path(__file__).resolve().parents[1]
+TARGETS_MS = {"mhe": 5.0, "ekf": 0.2}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--problem", default=str(ROOT / "problems" / "mpc-adaptive-wrong-soil.toml"))
+    ap.add_argument("--steps", type=int, default=100)
+    args = ap.parse_args()
+    p = load_problem(args.problem)
+    st = p.settings
+    sc = replace(p.scenario, duration=args.steps * st.dt)
+    (oracle,) = build_controllers(replace(p, controllers=("oracle",), scenario=sc))
+    print("load average (1, 5, 15 min) before: %.2f %.2f %.2f" % os.getloadavg())
+    run = simulate(oracle, sc)
+    X = np.c_[run.speed, run.angular_speed, run.sinkage_ratio * st.dynamics.radius]
+    rng = np.random.default_rng(sc.seed)
+    Y = [sc.measure(X[k], rng) for k in range(run.torque.size)]  # the loop's sensors
+    nominal = sc.soil
+    variants = {f"mhe N={n}": (MovingHorizonEstimator, replace(p.estimator, horizon=n), n)
+                for n in (10, 20, 30)}
+    variants["ekf"] = (ExtendedKalmanFilter, p.estimator, 1)
+    results = {}
+    for name, (cls, est_settings, skip) in variants.items():
+        est = cls(est_settings, nominal)
+        est.update(Y[0])  # compiles (once per machine) and starts
+        est.reset()
+        times, fails = [], 0
+        e = est.update(Y[0])
+        for k in range(1, len(Y)):
+            e = est.update(Y[k], run.torque[k - 1], run.external_force[k - 1])
+            times.append(e.elapsed)
+            fails += not e.success
+        t = np.array(times[skip:]) * 1e3
+        results[name] = t
+        print(f"{name:<10} median {np.median(t):8.3f} ms   max {t.max():8.3f} ms   "
+              f"updates {t.size:4d}   failures {fails}")
+    pi = SlipPI(st, p.pi[0], p.pi[1], p.pi[2])
+    pi_t = []
+    for k in range(run.torque.size):
+        t0 = time.perf_counter()
+        pi.step(Y[k], run.torque[k - 1] if k else 0.0, sc.speed_reference, 0.0, None, 0.0)
+        pi_t.append(time.perf_counter() - t0)
+    pi_ms = np.array(pi_t[1:]) * 1e3
+    nmpc_ms = run.solve_time[1:] * 1e3
+    print(f"{'pi':<10} median {np.median(pi_ms):8.3f} ms   max {pi_ms.max():8.3f} ms")
+    print(f"{'nmpc':<10} median {np.median(nmpc_ms):8.3f} ms   max {nmpc_ms.max():8.3f} ms"
+          "   (the oracle's IPOPT steps of the recorded loop)")
+    print("load average (1, 5, 15 min) after:  %.2f %.2f %.2f" % os.getloadavg())
+    print("\nratios of medians (same run):")
+    for name, t in results.items():
+        print(f"  {name:<10} / pi = {np.median(t) / np.median(pi_ms):7.2f}   "
+              f"/ nmpc = {np.median(t) / np.median(nmpc_ms):6.3f}")
+    print("\ntargets (issue 15):")
+    for name, t in results.items():
+        target = TARGETS_MS["ekf" if name == "ekf" else "mhe"]
+        verdict = "met" if np.median(t) <= target else "NOT met"
+        print(f"  {name:<10} median {np.median(t):.3f} ms <= {target} ms: {verdict}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,201 @@
+"""Soil-adaptive MPC (tracopt.mpc.adaptive) in closed loop, and its problem files.
+
+Closed loops assert properties (not stuck, no violation of the true soil's limit,
+statuses), never stored trajectories. The default run shortens the two scenarios of
+issue 15; the full ones are marked slow.
+"""
+
+import json
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import tracopt
+from tracopt.app.kinds.mpc import build_controllers
+from tracopt.app.problems import ProblemError, load_problem, parse_problem
+from tracopt.common.errors import InputError
+from tracopt.mpc.adaptive import AdaptiveMPC
+from tracopt.mpc.augmented import EstimatorSettings
+from tracopt.mpc.mhe import MovingHorizonEstimator
+from tracopt.mpc.simulate import simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+WRONG = ROOT / "problems" / "mpc-adaptive-wrong-soil.toml"
+CHANGE = ROOT / "problems" / "mpc-adaptive-soil-change.toml"
+
+
+def _short(path, duration, controllers, **scenario):
+    """The problem file with a shorter scenario and some of its controllers."""
+    p = load_problem(path)
+    sc = replace(p.scenario, duration=duration, **scenario)
+    return replace(p, scenario=sc, controllers=tuple(controllers))
+
+
+def _check(run, oracle=None):
+    assert not run.stuck, run.controller
+    assert run.true_limit_violations == 0, run.controller
+    assert np.all(np.isfinite(run.speed))
+    if oracle is not None:
+        assert run.true_limit.tolist() == oracle.true_limit.tolist()
+
+
+def test_wrong_soil_short_closed_loop():
+    # 3 s of the wrong-soil scenario: the MPC told the truth and both adaptive MPCs
+    # keep moving within the true limit; the estimators run every step
+    p = _short(WRONG, 3.0, ["oracle", "adaptive-mhe", "adaptive-ekf"])
+    runs = [simulate(c, p.scenario) for c in build_controllers(p)]
+    for run in runs:
+        _check(run, runs[0])
+    for run in runs[1:]:
+        e = run.estimation
+        assert e is not None and e.time.size == 30 and e.failures == 0
+        assert np.all(e.bound <= 0.9 * e.limit + 1e-12)       # the margin, and more
+        assert np.all((e.lower <= e.values) & (e.values <= e.upper))
+        m = run.metrics()
+        assert set(m["estimate_error"]) == {"friction_angle", "shear_deformation_modulus"}
+        assert m["estimator_time_ms"]["median"] > 0.0
+
+
+def test_soil_change_short_closed_loop():
+    # the soil-change scenario compressed: lunar soil at 2 s, dry sand again at 4 s
+    p = _short(CHANGE, 6.0, ["oracle", "adaptive-mhe", "adaptive-ekf"],
+               soil_changes=((2.0, tracopt.soils.get("lunar")),
+                             (4.0, tracopt.soils.get("dry-sand"))),
+               external_force=((0.0, 0.3), (1.0, 0.7), (2.0, 0.5), (3.0, 2.5), (4.0, 0.3),
+                               (5.0, 0.7)))
+    runs = [simulate(c, p.scenario) for c in build_controllers(p)]
+    for run in runs:
+        _check(run, runs[0])
+    # the true limit under the wheel: dry sand, lunar soil, dry sand (0.337, 0.565)
+    tl = runs[0].true_limit
+    assert tl[5] == pytest.approx(0.3373, abs=1e-4) and tl[25] == pytest.approx(0.5651, abs=1e-4)
+    assert tl[45] == tl[5]
+    for run in runs[1:]:
+        assert run.estimation.change_times == (0.0, 2.0, 4.0)
+        assert run.estimation.failures == 0
+
+
+def test_nmpc_and_the_baselines_see_the_same_noisy_sensors():
+    # the noise is one seeded sequence: two runs of the same controller are identical,
+    # and the sensors are noisy (the PI reacts to them)
+    p = _short(WRONG, 1.0, ["pi"])
+    a = simulate(build_controllers(p)[0], p.scenario)
+    b = simulate(build_controllers(p)[0], p.scenario)
+    assert a.torque.tolist() == b.torque.tolist()
+    quiet = simulate(build_controllers(p)[0], replace(p.scenario, noise=(0.0, 0.0, 0.0)))
+    assert quiet.torque.tolist() != a.torque.tolist()
+
+
+def test_failed_estimator_steps_are_counted(monkeypatch):
+    # an estimator whose every update fails: counted, and the controller runs on the
+    # fallback estimate (bound from the grown covariance) without stopping the loop
+    p = _short(WRONG, 1.0, ["adaptive-mhe"])
+    (ctrl,) = build_controllers(p)
+    from tracopt.mpc import mhe as module
+
+    monkeypatch.setattr(module.MovingHorizonEstimator, "_gauss_newton", lambda self, X, t: None)
+    run = simulate(ctrl, p.scenario)
+    e = run.estimation
+    assert e.failures == 10 and run.metrics()["estimator_failures"] == 10
+    assert np.all(np.diff(e.upper[:, 0] - e.lower[:, 0]) > 0)  # uncertainty grows
+    assert np.all(np.diff(e.bound) <= 1e-12)                    # the bound tightens
+
+
+def test_adaptive_controller_checks_its_parts():
+    p = load_problem(WRONG)
+    (ctrl,) = build_controllers(replace(p, controllers=("adaptive-mhe",)))
+    lunar = tracopt.soils.get("lunar")
+    other = MovingHorizonEstimator(EstimatorSettings(), lunar, compiled=False)
+    with pytest.raises(InputError, match="nominal soil"):
+        AdaptiveMPC(p.settings, other, ctrl.limit)
+
+
+# problem files ------------------------------------------------------------------------
+
+def test_adaptive_problem_files_parse():
+    for path in (WRONG, CHANGE):
+        p = load_problem(path)
+        assert p.controllers == ("oracle", "nmpc", "adaptive-mhe", "adaptive-ekf", "pi",
+                                 "baseline")
+        assert p.scenario.noise == (0.01, 0.01, 0.0005) and not p.scenario.informed
+        assert p.estimator.horizon >= 10
+    change = load_problem(CHANGE)
+    assert [(t, s.name) for t, s in change.scenario.soil_changes] == \
+        [(4.0, "lunar"), (10.0, "dry-sand")]
+    assert [a for a, _ in change.limit_grids] == ["friction_angle", "shear_deformation_modulus"]
+
+
+def _table(**changes):
+    t = {"kind": "mpc", "wheel": {"radius": 0.1, "width": 0.1}, "soil": {"name": "lunar"},
+         "dynamics": {}, "controller": {"controllers": ["adaptive-mhe"]}, "scenario": {}}
+    for key, value in changes.items():
+        t[key] = {**t[key], **value}
+    return t
+
+
+@pytest.mark.parametrize("estimator, words", [
+    ({"horizn": 20}, ["unknown key 'horizn'", "[controller.estimator]"]),
+    ({"parameters": ["friction_angle"]}, ["[controller.estimator]",
+                                          "must include friction_angle"]),
+    ({"parameters": "friction_angle"}, ["parameters must be a list"]),
+    ({"horizon": 0}, ["[controller.estimator] horizon", "integer >= 1"]),
+    ({"bounds": {"friction_angle": [40, 30]}}, ["bounds of friction_angle", "lower < upper"]),
+    ({"bounds": {"friction_angle": [40, 50]}}, ["must contain the [soil] value 35"]),
+    ({"bounds": {"cohesion": [0, 10]}}, ["unknown key 'cohesion'"]),
+    ({"measurement_noise": {"speed": -0.01}}, ["measurement_noise of speed", "-0.01"]),
+    ({"limit_points": {"friction_angle": 3}}, ["limit_points friction_angle", ">= 4"]),
+    ({"uncertainty_factor": "big"}, ["uncertainty_factor must be a number"]),
+])
+def test_bad_estimator_settings_are_one_problem_error(estimator, words):
+    with pytest.raises(ProblemError) as exc:
+        parse_problem(_table(controller={"controllers": ["adaptive-mhe"],
+                                         "estimator": estimator}), "x.toml")
+    for w in words:
+        assert w in str(exc.value)
+
+
+@pytest.mark.parametrize("scenario, words", [
+    ({"noise": {"speed": -1}}, ["noise of speed", "-1"]),
+    ({"noise": {"sinkge": 0.001}}, ["unknown key 'sinkge'", "[scenario] noise"]),
+    ({"seed": 1.5}, ["[scenario] seed", "integer"]),
+    ({"soil_change": [{"time": 1.0, "name": "lunar"}, {"time": 2.0}]}, ["missing key 'name'"]),
+])
+def test_bad_scenario_values_are_one_problem_error(scenario, words):
+    with pytest.raises(ProblemError) as exc:
+        parse_problem(_table(scenario=scenario), "x.toml")
+    for w in words:
+        assert w in str(exc.value)
+
+
+def _run_json(path, tmp_path):
+    out = subprocess.run([sys.executable, "-m", "tracopt", "run", str(path), "--json",
+                          "--out", str(tmp_path)], capture_output=True, text=True, check=True)
+    return json.loads(out.stdout)["controllers"]
+
+
+KEYS = {"stuck", "limit_violations", "max_sinkage_ratio", "sinkage_ratio_limit",
+        "solve_time_ms", "true_limit_violations"}
+ADAPTIVE_KEYS = KEYS | {"estimate_error", "estimator_time_ms"}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", [WRONG, CHANGE])
+def test_full_scenarios_json(path, tmp_path):
+    c = _run_json(path, tmp_path)
+    assert set(c) == {"oracle", "nmpc", "adaptive-mhe", "adaptive-ekf", "pi", "baseline"}
+    for name, m in c.items():
+        assert KEYS <= set(m), name
+    for name in ("adaptive-mhe", "adaptive-ekf"):
+        assert ADAPTIVE_KEYS <= set(c[name])
+        assert set(c[name]["estimator_time_ms"]) == {"median", "max"}
+    oracle = c["oracle"]
+    assert not oracle["stuck"] and oracle["true_limit_violations"] == 0
+    # where the reference manages, the adaptive MPC does too (issue 15, target 1)
+    for name in ("adaptive-mhe", "adaptive-ekf"):
+        assert not c[name]["stuck"] and c[name]["true_limit_violations"] == 0, name
+    for f in ("closed_loop.png", "estimates.png", "closed_loop.csv", "estimates.csv"):
+        assert (tmp_path / f).stat().st_size > 0
