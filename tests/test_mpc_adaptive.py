@@ -199,3 +199,27 @@ def test_full_scenarios_json(path, tmp_path):
         assert not c[name]["stuck"] and c[name]["true_limit_violations"] == 0, name
     for f in ("closed_loop.png", "estimates.png", "closed_loop.csv", "estimates.csv"):
         assert (tmp_path / f).stat().st_size > 0
+
+
+def test_settling_times_of_a_made_up_trace():
+    # hand-made errors, changes at 1 s and 2 s: phi 5 deg off until 0.2 s and 2.5 deg
+    # off at 0.5 s (an excursion restarts the clock: settled from 0.6 s); after 1 s K is
+    # 30 % off to the end of that segment (None); after 2 s always within (0.0)
+    from tracopt.mpc.estimates import EstimationTrace
+
+    t = np.round(np.arange(30) * 0.1, 10)
+    phi = np.full(30, 35.0)
+    K = np.full(30, 0.02)
+    phi[:3] = 40.0              # 0.0-0.2 s: 5 deg off
+    phi[5] = 37.5               # 0.5 s: 2.5 deg off again -> settled from 0.6 s
+    K[10:20] = 0.026            # 1.0-1.9 s: +30 %
+    trace = EstimationTrace(("friction_angle", "shear_deformation_modulus"), t,
+                            np.c_[phi, K], None, None, np.c_[np.full(30, 35.0),
+                                                             np.full(30, 0.02)],
+                            None, None, None, None, None, np.ones(30, bool),
+                            (0.0, 1.0, 2.0))
+    out = trace.settling_times()
+    assert out[0] == [0.0, pytest.approx(0.6)]
+    assert out[1] == [1.0, None]
+    assert out[2] == [2.0, 0.0]
+    assert trace.final_error() == {"friction_angle": 0.0, "shear_deformation_modulus": 0.0}
