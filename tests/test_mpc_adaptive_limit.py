@@ -35,9 +35,10 @@ def _reference(soil):
 @pytest.mark.parametrize("name", ["lunar", "dry-sand"])
 def test_interpolated_limit_against_tractive_limit_off_the_grid(name):
     # the default grid (36 x 31 over phi 15-50 deg, K 4-80 mm); random points off the
-    # grid. Tolerance 5e-4 in h/r where the limit is below 0.9 (measured: 4.3e-4 lunar,
-    # 2.5e-4 dry sand, max over 300 random points, docs/mpc.md); 1.2e-2 beyond, next to
-    # the no-limit region whose value 0.995 the limit meets with a kink (measured 1.0e-2)
+    # grid. Tolerance 5e-4 in h/r where the limit is below 0.9 (measured: 3.8e-4 lunar,
+    # 3.6e-4 dry sand, max over 300 random points each, docs/mpc.md); 1.2e-2 beyond, next
+    # to the no-limit region whose value 0.995 the limit meets with a kink (measured
+    # 5.0e-3 and 6.3e-3)
     base = tracopt.soils.get(name)
     lim = interpolated_limit(WHEEL, base)
     rng = np.random.default_rng(11)
