@@ -15,22 +15,33 @@ Model -> OCP -> solvers -> simulation:
 * :mod:`~tracopt.mpc.export` (:func:`export_c`): the RTI controller as a self-contained C
   project; :mod:`~tracopt.mpc.ccontroller` (:class:`CController`): that C controller
   run from Python;
-* :mod:`~tracopt.mpc.simulate`: closed loop against a higher-fidelity plant;
+* :mod:`~tracopt.mpc.augmented`, :mod:`~tracopt.mpc.mhe`, :mod:`~tracopt.mpc.ekf`,
+  :mod:`~tracopt.mpc.boxqp`: online estimation of the states and soil parameters;
+  :mod:`~tracopt.mpc.interpolated_limit`: the tractive limit over the soil
+  parameters; :mod:`~tracopt.mpc.adaptive`: the soil-adaptive MPC and the oracle;
+* :mod:`~tracopt.mpc.simulate`: closed loop against a higher-fidelity plant
+  (:mod:`~tracopt.mpc.estimates`: the estimates against the truth);
 * :mod:`~tracopt.app.kinds.mpc`: the ``mpc`` kind of ``tracopt run``.
 
 See docs/mpc.md.
 """
 
+from .adaptive import AdaptiveMPC, Oracle
+from .augmented import EstimatorSettings
 from .baselines import ConstantTorque, SlipPI
 from .ccontroller import CController
 from .dynamics import WheelDynamics
+from .ekf import ExtendedKalmanFilter
 from .export import ExportResult, export_c
+from .interpolated_limit import InterpolatedLimit
+from .mhe import MovingHorizonEstimator
 from .nmpc import NMPC
 from .ocp import OCPSettings
 from .rti import RTI
 from .simulate import ClosedLoopResult, Scenario, simulate, sinkage_limit
 from .step import StepResult
 
-__all__ = ["NMPC", "RTI", "CController", "ClosedLoopResult", "ConstantTorque", "ExportResult",
-           "OCPSettings", "Scenario", "SlipPI", "StepResult", "WheelDynamics", "export_c",
-           "simulate", "sinkage_limit"]
+__all__ = ["NMPC", "RTI", "AdaptiveMPC", "CController", "ClosedLoopResult", "ConstantTorque",
+           "EstimatorSettings", "ExportResult", "ExtendedKalmanFilter", "InterpolatedLimit",
+           "MovingHorizonEstimator", "OCPSettings", "Oracle", "Scenario", "SlipPI",
+           "StepResult", "WheelDynamics", "export_c", "simulate", "sinkage_limit"]
