@@ -16,14 +16,16 @@ PACKAGE = Path(__file__).resolve().parents[1] / "tracopt"
 #: (docs/architecture.md). A part not listed here is a failure of this test.
 LAYERS = {
     "common": set(),
+    "parallel": {"common"},
     "optim": {"common"},
     "model": {"common"},
-    "numeric": {"model", "common"},
-    "limits": {"numeric", "model", "optim", "common"},
-    "design": {"limits", "numeric", "model", "optim", "common"},
-    "estimation": {"limits", "numeric", "model", "optim", "common"},
-    "mpc": {"limits", "numeric", "model", "optim", "common"},
-    "app": {"mpc", "design", "estimation", "limits", "numeric", "model", "optim", "common"},
+    "numeric": {"model", "parallel", "common"},
+    "limits": {"numeric", "model", "optim", "parallel", "common"},
+    "design": {"limits", "numeric", "model", "optim", "parallel", "common"},
+    "estimation": {"limits", "numeric", "model", "optim", "parallel", "common"},
+    "mpc": {"limits", "numeric", "model", "optim", "parallel", "common"},
+    "app": {"mpc", "design", "estimation", "limits", "numeric", "model", "optim", "parallel",
+            "common"},
 }
 #: The facade (tracopt/__init__.py, __main__.py) hands names on and may import anything.
 FACADE = {"tracopt", "tracopt.__main__"}
@@ -169,3 +171,20 @@ def test_private_names_stay_in_their_module_or_subpackage():
 def test_module_is_short_enough_to_read(name):
     lines = MODULES[name].read_text(encoding="utf-8").count("\n")
     assert lines <= 600, f"{name}: {lines} lines; split it (style.md: ~600 at most)"
+
+
+def test_dask_is_imported_only_when_asked():
+    # import dask.distributed costs ~1 s: only tracopt.parallel.cluster may import it,
+    # and only inside its functions (when a sweep is given scheduler=)
+    bad = []
+    for m in sorted(MODULES):
+        tree = ast.parse(MODULES[m].read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level
+                     else [])
+            if any(n.split(".")[0] in ("dask", "distributed") for n in names):
+                if m != "tracopt.parallel.cluster" or node.col_offset == 0:
+                    bad.append(f"{m}:{node.lineno}")
+    assert not bad, "dask imported at module level or outside tracopt.parallel.cluster: " \
+        + ", ".join(bad)

@@ -1,0 +1,124 @@
+"""Sweeps on a Dask cluster (dask.distributed, an optional dependency: docs/scaling.md).
+
+Imported only when a sweep is given ``scheduler=`` (``import dask.distributed`` takes
+~1 s); without Dask installed that is one InputError naming the extra to install.
+
+* ``scheduler`` is a ``distributed.Client`` (used as it is) or an address
+  ``tcp://host:8786`` (a client is opened for the sweep with ``connect_timeout`` and
+  closed after it). An address that cannot be reached, or a malformed one, is one
+  InputError after at most ``connect_timeout`` seconds.
+* one task a chunk, keyed ``<chunk name>-<sweep hash>``; the workers return arrays and
+  the client writes them, so workers need no access to the output folder.
+* every worker runs ``warm`` (loading the compiled kernels, or compiling them once per
+  machine) when it starts, through a worker plugin: unlike ``client.run`` a plugin
+  also runs on a worker that its nanny restarts, and it does not fail the sweep when a
+  worker dies meanwhile.
+* a worker that dies is restarted by its nanny and its tasks are rerun by the scheduler
+  (up to ``distributed.scheduler.allowed-failures`` deaths a task, default 3). A task
+  that exceeds that fails with ``KilledWorker``, and so can an innocent task that
+  happened to be on the same worker: every chunk that failed so is run once more alone,
+  and only one that fails again is reported.
+"""
+
+from __future__ import annotations
+
+from ..common.errors import InputError
+from .failures import CHUNK_ERRORS, failure_text
+from .store import chunk_name, sweep_hash
+
+#: What to install for ``scheduler=``.
+EXTRA = "pip install 'tracopt[distributed]'"
+
+
+def _distributed():
+    try:
+        import distributed
+    except ImportError:
+        raise InputError(f"scheduler= needs Dask's distributed scheduler, an optional "
+                         f"dependency: {EXTRA}") from None
+    return distributed
+
+
+def connect(scheduler, timeout: float = 10.0):
+    """(client, opened here) for a ``distributed.Client`` or a scheduler address.
+
+    Raises InputError when the address is malformed or cannot be reached in ``timeout``
+    seconds.
+    """
+    distributed = _distributed()
+    if isinstance(scheduler, distributed.Client):
+        return scheduler, False
+    if not isinstance(scheduler, str) or not scheduler.strip():
+        raise InputError(f"scheduler must be a dask.distributed Client or an address such "
+                         f"as 'tcp://host:8786', got {scheduler!r}")
+    try:
+        client = distributed.Client(scheduler, timeout=timeout, set_as_default=False)
+    except (OSError, ValueError, TimeoutError) as exc:
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise InputError(f"cannot reach the Dask scheduler {scheduler!r} within "
+                         f"{timeout:g} s: {reason}") from None
+    return client, True
+
+
+def _plugin_class():
+    distributed = _distributed()
+
+    class Warm(distributed.WorkerPlugin):
+        """Runs a sweep's ``warm`` function on every worker when it starts."""
+
+        def __init__(self, warm):
+            self.warm = warm
+
+        def setup(self, worker):
+            if self.warm is not None:
+                self.warm()
+
+    return Warm
+
+
+def run_on_cluster(scheduler, task, spec, bounds, todo, done, fail, warm=None,
+                   connect_timeout: float = 10.0) -> None:
+    """Run the chunks ``todo`` on the cluster; ``done(i, arrays)`` / ``fail(i, text)``
+    are called in the client as each chunk finishes (see the module notes)."""
+    distributed = _distributed()
+    client, own = connect(scheduler, connect_timeout)
+    tag = sweep_hash({"spec": spec, "chunks": [list(b) for b in bounds]})[:12]
+    futures = []
+    try:
+        if warm is not None:
+            client.register_plugin(_plugin_class()(warm), name=f"tracopt-warm-{tag}")
+        futures = [client.submit(task, spec, *bounds[i], key=f"{chunk_name(i)}-{tag}",
+                                 pure=False) for i in todo]
+        killed = _collect(distributed, futures, todo, done, fail)
+        for i in killed:  # alone now: only the culprit fails again
+            futures = [client.submit(task, spec, *bounds[i], key=f"{chunk_name(i)}-{tag}-alone",
+                                     pure=False)]
+            for j in _collect(distributed, futures, [i], done, fail):
+                fail(j, failure_text(futures[0].exception()))
+    except BaseException:
+        if not own:  # an interrupt or a bug: nothing of this sweep keeps running
+            client.cancel(futures)
+        raise
+    finally:
+        if own:
+            client.close()
+
+
+def _collect(distributed, futures, todo, done, fail) -> list:
+    """Results as they finish; returns the chunks that failed with KilledWorker."""
+    index = {f.key: i for f, i in zip(futures, todo)}
+    killed = []
+    for f in distributed.as_completed(futures):
+        i = index[f.key]
+        if f.status == "error":
+            exc = f.exception()
+            if isinstance(exc, distributed.KilledWorker):
+                killed.append(i)  # perhaps a bystander of the chunk that kills
+            elif isinstance(exc, CHUNK_ERRORS):
+                fail(i, failure_text(exc))
+            else:
+                raise exc
+        else:
+            done(i, f.result())
+        f.release()
+    return sorted(killed)
