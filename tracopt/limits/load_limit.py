@@ -53,6 +53,7 @@ References
 
 from __future__ import annotations
 
+import operator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -60,11 +61,14 @@ import numpy as np
 from .. import optim
 from ..common import validation as v
 from ..common.errors import InputError
-from ..common.progress import Progress
+from ..common.version import __version__
 from ..model.soil import Soil
 from ..model.wheel import Wheel
 from ..numeric.engine import evaluate
 from ..numeric.loadbalance import MAX_SINKAGE_RATIO, first_equilibrium
+from ..parallel.failures import SweepError, failed_message
+from ..parallel.pool import resolve_workers
+from ..parallel.sweep import chunk_bounds, run_sweep
 from .certify import confirm_no_traction
 from .result import MAX_RATIO, TractiveLimitError
 from .slip import BRAKING_SPACING, check_interval, slip_grid
@@ -149,7 +153,7 @@ class CriticalLoadGrid:
 
 def critical_load(wheel: Wheel | None = None, soil: Soil | None = None, slip=(0.0, 1.0), *,
                   radius=None, width=None, progress: bool | None = None,
-                  chunk: int = 256):
+                  chunk: int = 256, workers: int | None = None, scheduler=None, out=None):
     """The largest wheel load at which DP >= 0 at the load-balance sinkage for some slip.
 
     Parameters
@@ -165,7 +169,15 @@ def critical_load(wheel: Wheel | None = None, soil: Soil | None = None, slip=(0.
     progress : bool, optional
         Progress bar for grids (default: when stderr is a terminal).
     chunk : int
-        Wheels solved per vectorised batch.
+        Wheels solved per vectorised batch (one task of a parallel sweep).
+    workers : int, optional
+        Grids: local worker processes (1: serially in this process); default all local
+        cores (``$TRACOPT_WORKERS`` if set) for grids of at least
+        :data:`PARALLEL_WHEELS` wheels, else 1. The numbers do not depend on it.
+    scheduler : distributed.Client or str, optional
+        Grids: run the chunks on this Dask cluster (docs/scaling.md).
+    out : str or os.PathLike, optional
+        Grids: write each finished chunk into this resumable folder (docs/scaling.md).
 
     Returns
     -------
@@ -216,22 +228,56 @@ def critical_load(wheel: Wheel | None = None, soil: Soil | None = None, slip=(0.
         for x in np.unique(arr):
             v.positive(name, x, " m")
     shape = rad.shape
-    r_all, b_all = rad.ravel(), wid.ravel()
-    keys = ("load", "sinkage_ratio", "slip")
-    res = {k: np.full(r_all.size, np.nan) for k in keys}
-    status = np.empty(r_all.size, dtype=object)
-    with Progress(r_all.size, "critical load", enabled=progress) as bar:
-        for start in range(0, r_all.size, chunk):
-            sl = slice(start, min(start + chunk, r_all.size))
-            out = _solve(r_all[sl], b_all[sl], soil.parameter_vector(), lo, hi)
-            for k in keys:
-                res[k][sl] = out[k]
-            status[sl] = out["status"]
-            bar.update(r_all[sl].size)
+    chunk = _positive_count("chunk", chunk)
+    spec = {"kind": "critical-load", "soil": [float(x) for x in soil.parameter_vector()],
+            "radius": [float(x) for x in rad.ravel()], "width": [float(x) for x in wid.ravel()],
+            "slip": [lo, hi], "tracopt": __version__}
+    total = rad.size
+    run = run_sweep(critical_chunk, spec, chunk_bounds(total, chunk),
+                    workers=resolve_workers(workers, total, PARALLEL_WHEELS) if scheduler is None
+                    else 1, scheduler=scheduler, out=out, shape=shape, progress=progress,
+                    label="critical load", warm=_warm)
+    if run.failed:
+        raise SweepError(failed_message("critical load", run.failed, out), run.failed)
+    res = run.assemble()
     hr = res["sinkage_ratio"].reshape(shape)
     return CriticalLoadGrid(res["load"].reshape(shape), hr * rad, hr,
-                            res["slip"].reshape(shape), status.astype(str).reshape(shape),
+                            res["slip"].reshape(shape), res["status"].astype(str).reshape(shape),
                             rad, wid, soil, (lo, hi))
+
+
+#: Grids of at least this many wheels use all local cores by default (``workers=None``).
+PARALLEL_WHEELS = 512
+
+
+def critical_chunk(spec: dict, start: int, stop: int) -> dict:
+    """The wheels [start, stop) of a critical-load grid spec (one task of a sweep)."""
+    if spec.get("tracopt") != __version__:
+        raise InputError(f"this worker runs tracopt {__version__}, the sweep was started "
+                         f"with tracopt {spec.get('tracopt')}: install the same version")
+    r = np.asarray(spec["radius"][start:stop], float)
+    b = np.asarray(spec["width"][start:stop], float)
+    out = _solve(r, b, np.asarray(spec["soil"], float), *spec["slip"])
+    return {k: np.asarray(out[k], dtype="U16" if k == "status" else float)
+            for k in ("load", "sinkage_ratio", "slip", "status")}
+
+
+def _warm() -> None:
+    """Load the compiled kernels of critical loads (once in every worker process)."""
+    from ..model import soils
+
+    _solve(np.array([0.1, 0.2]), np.array([0.1, 0.1]), soils.get("lunar").parameter_vector(),
+           0.0, 1.0)
+
+
+def _positive_count(name, value) -> int:
+    try:
+        k = -1 if isinstance(value, bool) else operator.index(value)
+    except TypeError:
+        k = 0
+    if k < 1:
+        raise InputError(f"{name} must be an integer >= 1, got {value!r}")
+    return k
 
 
 def _message(status, wheel, lo, hi, out) -> str:

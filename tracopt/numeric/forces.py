@@ -8,9 +8,17 @@ import numpy as np
 
 from ..common import validation as v
 from ..common.errors import InputError
+from ..model.contact import DEFAULT_QUADRATURE, Layout, Mode
 from ..model.soil import Soil
 from ..model.wheel import Wheel
+from ..parallel.pool import resolve_workers, thread_map
+from . import engine
 from .engine import evaluate
+
+#: Batches of at least this many states are split over threads by default
+#: (``workers=None``): ~90 % of a large batch is spent in the compiled kernel, which
+#: releases the GIL, and threads copy no arrays (docs/scaling.md).
+PARALLEL_STATES = 1 << 18
 
 
 @dataclass(frozen=True)
@@ -67,7 +75,32 @@ def check_sinkage(sinkage, radius: float) -> np.ndarray:
     return h
 
 
-def wheel_forces(wheel: Wheel, soil: Soil, sinkage, slip) -> ForceResult:
+def prepare_kernels(kinds, braking: bool) -> None:
+    """Create, in this thread, every compiled kernel that ``kinds`` ((kind, quadrature)
+    pairs of :func:`tracopt.numeric.engine.evaluate`) need at driving slips, and at
+    braking slips if ``braking``: threads then only call kernels, never build them
+    (building CasADi expressions from two threads at once is not safe)."""
+    modes = [Mode.DRIVING]
+    if braking:
+        modes += [Mode.for_layout(lay) for lay in Layout]
+        kinds = [("layout", None)] + list(kinds)
+    for kind, quadrature in kinds:
+        for mode in ([Mode.BRAKING] if kind == "layout" else modes):
+            if engine._kernel(kind, mode, quadrature) is None:  # no SIMD: CasADi maps
+                for k in range(engine.CHUNK.bit_length()):
+                    engine._mapped(kind, mode, quadrature, 1 << k)
+
+
+def split_states(total: int, workers: int) -> list:
+    """Slices of ``total`` states for ``workers`` threads: whole SIMD chunks, about four
+    a thread (the kernels compute every state independently of the others)."""
+    step = -(-total // (4 * workers))
+    step = -(-step // engine.SIMD_CHUNK) * engine.SIMD_CHUNK
+    return [slice(a, min(a + step, total)) for a in range(0, total, step)]
+
+
+def wheel_forces(wheel: Wheel, soil: Soil, sinkage, slip, *,
+                 workers: int | None = None) -> ForceResult:
     """Steady-state drawbar pull, vertical force and torque at given sinkage and slip.
 
     Parameters
@@ -79,6 +112,10 @@ def wheel_forces(wheel: Wheel, soil: Soil, sinkage, slip) -> ForceResult:
     slip : float or array_like [-]
         Slip s in [-1, 1]: driving s >= 0, braking s < 0 (Eq. 3).
         ``sinkage`` and ``slip`` are broadcast together.
+    workers : int, optional
+        Threads for large batches (1: this thread only); default all local cores
+        (``$TRACOPT_WORKERS`` if set) from :data:`PARALLEL_STATES` states on. The
+        numbers are bitwise the same.
 
     Returns
     -------
@@ -114,8 +151,17 @@ def wheel_forces(wheel: Wheel, soil: Soil, sinkage, slip) -> ForceResult:
     h = check_sinkage(sinkage, wheel.radius)
     s = check_slip(slip)
     h, s = np.broadcast_arrays(h, s)
-    dp, fz, t, tf, tm = evaluate("forces", h, s, wheel.radius, wheel.width,
-                                 soil.parameter_vector())
+    args = (wheel.radius, wheel.width, soil.parameter_vector())
+    threads = resolve_workers(workers, h.size, PARALLEL_STATES)
+    if threads > 1 and h.size >= 2 * engine.SIMD_CHUNK:
+        hf, sf = h.ravel(), s.ravel()
+        prepare_kernels([("forces", DEFAULT_QUADRATURE)], bool((sf < 0).any()))
+        parts = thread_map(lambda sl: evaluate("forces", hf[sl], sf[sl], *args),
+                           split_states(h.size, threads), threads)
+        dp, fz, t, tf, tm = (np.concatenate([p[k] for p in parts]).reshape(h.shape)
+                             for k in range(5))
+    else:
+        dp, fz, t, tf, tm = evaluate("forces", h, s, *args)
     return ForceResult(h.copy(), s.copy(), dp, fz, t, tf, tm)
 
 

@@ -17,11 +17,12 @@ import numpy as np
 
 from ..common import validation as v
 from ..common.errors import InputError
-from ..model.contact import SCAN_QUADRATURE
+from ..model.contact import DEFAULT_QUADRATURE, SCAN_QUADRATURE
 from ..model.soil import Soil
 from ..model.wheel import Wheel
+from ..parallel.pool import resolve_workers, thread_map
 from .engine import evaluate
-from .forces import check_slip
+from .forces import check_slip, prepare_kernels
 
 #: Largest sinkage ratio searched by the load balance: the wheel "cannot carry" a
 #: load that needs h/r at or beyond this value.
@@ -51,7 +52,12 @@ class LoadNotCarriedError(InputError):
     """The wheel cannot carry the load at any sinkage below h/r = 1."""
 
 
-def sinkage_for_load(wheel: Wheel, soil: Soil, load, slip) -> np.ndarray:
+#: Batches of at least this many loads are split over threads by default (``workers=None``).
+PARALLEL_LOADS = 1 << 14
+
+
+def sinkage_for_load(wheel: Wheel, soil: Soil, load, slip, *,
+                     workers: int | None = None) -> np.ndarray:
     """Sinkage [m] at which the vertical force equals the wheel load: the first equilibrium.
 
     Solves Fz(h, s) = W (Eq. 2 in [1]) for h in (0, r) elementwise and returns the
@@ -70,6 +76,10 @@ def sinkage_for_load(wheel: Wheel, soil: Soil, load, slip) -> np.ndarray:
         Wheel load W > 0.
     slip : float or array_like [-]
         Slip s in [-1, 1]; broadcast with ``load``.
+    workers : int, optional
+        Threads for large batches (1: this thread only); default all local cores
+        (``$TRACOPT_WORKERS`` if set) from :data:`PARALLEL_LOADS` loads on. Every load
+        is solved independently of the others: the numbers are bitwise the same.
 
     Returns
     -------
@@ -116,7 +126,7 @@ def sinkage_for_load(wheel: Wheel, soil: Soil, load, slip) -> np.ndarray:
     ok = ~(np.isnan(w) | np.isnan(s))
     if not ok.any():
         return out.reshape(shape)
-    res = first_equilibrium(w[ok], s[ok], r, b, p)
+    res = _first_equilibria(w[ok], s[ok], r, b, p, workers)
     bad = np.flatnonzero(~res.carried)
     if bad.size:
         k = bad[0]
@@ -126,6 +136,20 @@ def sinkage_for_load(wheel: Wheel, soil: Soil, load, slip) -> np.ndarray:
             f"at h/r = {res.peak_ratio[k]:.6g}, for h/r in (0, 1)")
     out[ok] = res.sinkage
     return out.reshape(shape)
+
+
+def _first_equilibria(w, s, r, b, p, workers) -> Equilibrium:
+    """:func:`first_equilibrium` of the states, on threads for large batches."""
+    threads = resolve_workers(workers, w.size, PARALLEL_LOADS)
+    if threads <= 1 or w.size < PARALLEL_LOADS // 4:
+        return first_equilibrium(w, s, r, b, p)
+    prepare_kernels([("forces", SCAN_QUADRATURE), ("forces", DEFAULT_QUADRATURE),
+                     ("load", DEFAULT_QUADRATURE)], bool((s < 0).any()))
+    step = -(-w.size // (4 * threads))
+    parts = thread_map(lambda a: first_equilibrium(w[a:a + step], s[a:a + step], r, b, p),
+                       range(0, w.size, step), threads)
+    return Equilibrium(*(np.concatenate([getattr(q, f) for q in parts]) for f in
+                         ("sinkage", "carried", "peak_load", "peak_ratio")))
 
 
 @dataclass(frozen=True)
