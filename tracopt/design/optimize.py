@@ -33,6 +33,7 @@ from ..model.wheel import Wheel
 from ..numeric.engine import evaluate
 from ..numeric.forces import wheel_forces
 from ..numeric.loadbalance import LoadNotCarriedError, sinkage_for_load
+from ..parallel.pool import process_pool, resolve_workers
 from . import nlp
 from .result import DesignResult, OperatingPoint
 from .spec import DesignSpec
@@ -40,6 +41,12 @@ from .spec import DesignSpec
 #: The rule of :data:`tracopt.optim.CONVERGED` for a design solve: "acceptable" (every
 #: optimum is post-checked against the numeric model before it is reported).
 RULE = "acceptable"
+
+#: Multi-starts of at least this many starts use all local cores by default
+#: (``workers=None``): a worker process builds the design NLP once (~1 s, then kept for
+#: the pool's life), while one start costs ~30 ms, so the 9 starts of one design are
+#: faster serially; many starts, or many designs in one process, gain.
+PARALLEL_STARTS = 24
 #: A scaled inequality within this of its bound counts as active.
 ACTIVE_TOL = 1e-7
 #: Post-check tolerances: the NLP's sinkage against sinkage_for_load (relative; both
@@ -102,7 +109,7 @@ class DesignNLP:
     (('drawbar_pull',), 4)
     """
 
-    def __init__(self, spec: DesignSpec, soils):
+    def __init__(self, spec: DesignSpec, soils, *, workers: int | None = 1):
         if not isinstance(spec, DesignSpec):
             raise InputError(f"spec must be a DesignSpec, got {spec!r}")  # noqa: TRY004
         self.spec = spec
@@ -111,6 +118,8 @@ class DesignNLP:
         self.n = len(self.soils)
         self._solver = nlp.solver(self.n)
         self._quantities = nlp.quantities(self.n)
+        resolve_workers(workers)  # checked here, resolved per multi-start
+        self.workers = workers
 
     # ------------------------------------------------------------------ set-up
     def requirements(self) -> tuple:
@@ -216,8 +225,17 @@ class DesignNLP:
         p = self.parameters(minimise)
         if limit_free is None:
             limit_free = "tractive_limit" in active or minimise == "tractive_limit"
-        ms = optim.multistart(lambda x0: self._run(x0, p, self.bounds(x0, active, limit_free)),
-                              starts)
+        starts = list(starts)
+        workers = resolve_workers(self.workers, len(starts), PARALLEL_STARTS)
+        if workers > 1 and len(starts) > 1:  # one task a start, in start order
+            bounds = [self.bounds(x0, active, limit_free) for x0 in starts]
+            pool = process_pool(min(workers, len(starts)))
+            runs = list(pool.map(solve_start, [self.n] * len(starts), starts,
+                                 [p] * len(starts), bounds))
+            ms = optim.multistart(lambda run: run, runs)
+        else:
+            ms = optim.multistart(
+                lambda x0: self._run(x0, p, self.bounds(x0, active, limit_free)), starts)
         return ms.best, list(ms.runs), p, limit_free
 
     def solve(self, starts: int | list = 9, *, warm: DesignResult | None = None) -> DesignResult:
@@ -513,7 +531,16 @@ class DesignNLP:
                               f"h/r is at least {ratio:.6g} x limit ({at})")
 
 
-def design(spec: DesignSpec, soils, *, starts: int = 9) -> DesignResult:
+def solve_start(n_soils: int, x0, p, bounds) -> optim.Solution:
+    """One start of a design multi-start (a task of a worker process): the solve of
+    :meth:`DesignNLP._run` without warm start, on the NLP of ``n_soils`` soils."""
+    lbx, ubx, lbg, ubg = bounds
+    return optim.solve(nlp.solver(n_soils), RULE, x0=np.clip(x0, lbx, ubx), p=p, lbx=lbx,
+                       ubx=ubx, lbg=lbg, ubg=ubg)
+
+
+def design(spec: DesignSpec, soils, *, starts: int = 9,
+           workers: int | None = None) -> DesignResult:
     """Optimal wheel (radius, width, operating slip) for ``spec`` on ``soils``.
 
     Parameters
@@ -524,6 +551,10 @@ def design(spec: DesignSpec, soils, *, starts: int = 9) -> DesignResult:
         Every requirement holds on each soil (see :mod:`tracopt.design.robust`).
     starts : int
         Starts of the multi-start (a grid of about ``starts`` wheels).
+    workers : int, optional
+        Local worker processes for the starts (1: serially); default all local cores
+        for multi-starts of at least :data:`PARALLEL_STARTS` starts, else 1. The result
+        is the same (the runs are collected in start order).
 
     Returns
     -------
@@ -541,4 +572,4 @@ def design(spec: DesignSpec, soils, *, starts: int = 9) -> DesignResult:
     >>> res.active_constraints  # the drawbar pull, the slip bound and the smallest width
     ('drawbar_pull', 'slip_max', 'width_min')
     """
-    return DesignNLP(spec, soils).solve(starts)
+    return DesignNLP(spec, soils, workers=workers).solve(starts)

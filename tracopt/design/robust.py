@@ -140,7 +140,7 @@ def soil_samples(base: Soil, ranges: dict, count: int, *, seed: int = 0,
 
 def robust_design(spec: DesignSpec, soils=None, *, base: Soil | None = None,
                   ranges: dict | None = None, sampling: str = "corners", count: int = 8,
-                  seed: int = 0, starts: int = 9) -> DesignResult:
+                  seed: int = 0, starts: int = 9, workers: int | None = None) -> DesignResult:
     """A wheel that meets ``spec`` on every soil of a set, or of a box of soils.
 
     Parameters
@@ -156,6 +156,8 @@ def robust_design(spec: DesignSpec, soils=None, *, base: Soil | None = None,
         Latin-hypercube samples and their seed.
     starts : int
         Multi-start size.
+    workers : int, optional
+        Local worker processes for the multi-start (see :func:`tracopt.design.design`).
 
     Returns
     -------
@@ -179,7 +181,7 @@ def robust_design(spec: DesignSpec, soils=None, *, base: Soil | None = None,
                          "or neither")
     if soils is None:
         soils = box_soils(base, ranges, sampling, count, seed)
-    return design(spec, soils, starts=starts)
+    return design(spec, soils, starts=starts, workers=workers)
 
 
 def box_soils(base, ranges, sampling="corners", count=8, seed=0) -> tuple:
