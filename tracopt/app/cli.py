@@ -85,6 +85,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None,
                    help="output folder (default: [output] dir of the file)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local worker processes for sweeps (default: [run] workers, else "
+                   "all cores for large sweeps; 1 = serial)")
+    p.add_argument("--scheduler", default=None,
+                   help="run sweeps on this Dask scheduler, e.g. tcp://host:8786 "
+                   "(pip install 'tracopt[distributed]'; docs/scaling.md)")
+    p.add_argument("--chunks", default=None,
+                   help="folder of the sweep's resumable chunks (default: [run] chunks); "
+                   "a rerun computes only the missing ones")
     _add_fit(sub)
     return parser
 
@@ -219,7 +228,8 @@ def _cmd_run(args) -> int:
 
     problem = load_problem(args.file)
     try:
-        result = solve(problem, out=args.out)
+        result = solve(problem, out=args.out, workers=args.workers, scheduler=args.scheduler,
+                       chunks=args.chunks)
     except OSError as exc:  # e.g. an output folder that cannot be written
         raise InputError(f"{args.file}: cannot write the results: {exc}") from None
     print(json.dumps(result.summary, indent=2) if args.json else result.text)

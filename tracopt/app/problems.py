@@ -33,7 +33,7 @@ from ..model.wheel import Wheel
 from .checks import ProblemError, SoilSpec, Validator, did_you_mean, parse_soil, parse_wheel
 
 __all__ = ["KINDS", "PLUGIN_KINDS", "ForcesProblem", "LimitProblem", "Output", "Problem",
-           "ProblemError", "ReportProblem", "SinkageProblem", "SoilSpec", "Solved",
+           "ProblemError", "ReportProblem", "RunOptions", "SinkageProblem", "SoilSpec", "Solved",
            "SurfaceProblem", "load_problem", "parse_problem", "plugin_module"]
 
 #: Problem kinds -> (sections required besides [output], result formats allowed).
@@ -51,8 +51,9 @@ PLUGIN_KINDS = {
     "mpc": "tracopt.app.kinds.mpc",
     "design": "tracopt.app.kinds.design",
     "fit": "tracopt.app.kinds.fit",
+    "atlas": "tracopt.app.kinds.atlas",
 }
-_TOP = ("kind", "title", "description", "output")
+_TOP = ("kind", "title", "description", "output", "run")
 _SURFACE_AXES = ("friction_angle", "shear_deformation_modulus", "cohesion", "n")
 
 
@@ -69,6 +70,17 @@ class Output:
 
 
 @dataclass(frozen=True)
+class RunOptions:
+    """How a problem is run (``[run]``, overridden by ``tracopt run`` options): local
+    worker processes (None: all local cores for sweeps big enough), a Dask scheduler
+    address, and a folder for the resumable chunks of a sweep (docs/scaling.md)."""
+
+    workers: int | None = None
+    scheduler: str | None = None
+    chunks: Path | None = None
+
+
+@dataclass(frozen=True)
 class Problem:
     """Fields shared by every kind."""
 
@@ -77,6 +89,7 @@ class Problem:
     title: str
     description: str
     output: Output
+    run: RunOptions
 
 
 @dataclass(frozen=True)
@@ -264,7 +277,8 @@ def parse_problem(table: dict, origin: str = "<string>") -> Problem:
     common = {"kind": kind, "origin": origin,
               "title": err.text(table, "title", "top level"),
               "description": err.text(table, "description", "top level"),
-              "output": _output(err, table.get("output", {}), kind, formats, origin)}
+              "output": _output(err, table.get("output", {}), kind, formats, origin),
+              "run": _run_options(err, table.get("run", {}))}
     if plugin is not None:
         return plugin.parse(err, table, common)
     if kind == "report":
@@ -303,6 +317,19 @@ def _output(err: Validator, sec, kind: str, formats: tuple, origin: str) -> Outp
             err.fail(f"[output] formats: {f!r} is not available for kind {kind!r}; "
                      f"allowed: {', '.join(formats)}" + did_you_mean(f, formats))
     return Output(Path(out), tuple(dict.fromkeys(chosen)))
+
+
+def _run_options(err: Validator, sec) -> RunOptions:
+    if not isinstance(sec, dict):
+        err.fail(f"run must be a table [run], got {sec!r}")
+    err.keys(sec, "[run]", ("workers", "scheduler", "chunks"))
+    workers = err.integer(sec["workers"], "[run] workers") if "workers" in sec else None
+    scheduler = err.text(sec, "scheduler", "[run]") or None
+    if scheduler is not None and "://" not in scheduler:
+        err.fail(f"[run] scheduler must be a Dask scheduler address such as "
+                 f"'tcp://host:8786', got {scheduler!r}")
+    chunks = err.text(sec, "chunks", "[run]")
+    return RunOptions(workers, scheduler, Path(chunks) if chunks else None)
 
 
 def _slips(err: Validator, sec: dict, where: str) -> tuple:

@@ -11,6 +11,7 @@ solvers call only the public API (:func:`tracopt.tractive_limit`,
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import math
 from dataclasses import dataclass, field
@@ -38,6 +39,7 @@ from .problems import (
     Problem,
     ProblemError,
     ReportProblem,
+    RunOptions,
     SinkageProblem,
     Solved,
     SurfaceProblem,
@@ -74,7 +76,8 @@ class RunResult:
     data: object = field(default=None, compare=False)
 
 
-def solve(problem: Problem, out=None, *, progress: bool | None = None) -> RunResult:
+def solve(problem: Problem, out=None, *, progress: bool | None = None, workers=None,
+          scheduler=None, chunks=None) -> RunResult:
     """Solve a problem and write its results.
 
     Parameters
@@ -86,6 +89,10 @@ def solve(problem: Problem, out=None, *, progress: bool | None = None) -> RunRes
     progress : bool, optional
         Progress bar for limit surfaces and the report (default: when stderr is a
         terminal).
+    workers, scheduler, chunks : optional
+        Override the problem's ``[run]`` (:class:`tracopt.app.problems.RunOptions`):
+        local worker processes, a Dask scheduler address, the folder of a sweep's
+        resumable chunks (docs/scaling.md).
 
     Returns
     -------
@@ -117,6 +124,7 @@ def solve(problem: Problem, out=None, *, progress: bool | None = None) -> RunRes
     ((1, 3), 'forces')
     """
     out = Path(out) if out is not None else problem.output.dir
+    problem = with_run_options(problem, workers, scheduler, chunks)
     head = {"problem": problem.origin, "kind": problem.kind, "title": problem.title,
             "out": str(out)}
     plugin = plugin_module(problem.kind)
@@ -146,6 +154,22 @@ def solve(problem: Problem, out=None, *, progress: bool | None = None) -> RunRes
     label = problem.title or f"{problem.kind} problem {problem.origin}"
     text = "\n".join([f"{label}\nresults in {out}/ ({', '.join(names)})", *solved.lines])
     return RunResult(problem, out, tuple(names), summary, text, solved.data)
+
+
+def with_run_options(problem: Problem, workers=None, scheduler=None, chunks=None) -> Problem:
+    """``problem`` with its ``[run]`` options overridden where a value is given."""
+    run = problem.run
+    if workers is not None:
+        from ..parallel.pool import resolve_workers
+
+        try:
+            resolve_workers(workers)
+        except InputError as exc:
+            raise ProblemError(problem.origin, f"--workers: {exc}") from None
+    new = RunOptions(workers if workers is not None else run.workers,
+                     scheduler if scheduler is not None else run.scheduler,
+                     Path(chunks) if chunks is not None else run.chunks)
+    return problem if new == run else dataclasses.replace(problem, run=new)
 
 
 def _npz_writer(arrays: dict):
@@ -197,7 +221,9 @@ def _slip_text(slip) -> str:
 def _solve_surface(p: SurfaceProblem, progress):
     axes = dict(p.axes)
     surf = limit_surface(p.soil.soil, radius=list(axes.pop("radius")), width=p.width,
-                         slip=p.slip, progress=progress, **{k: list(v) for k, v in axes.items()})
+                         slip=p.slip, progress=progress, workers=p.run.workers,
+                         scheduler=p.run.scheduler, out=p.run.chunks,
+                         **{k: list(v) for k, v in axes.items()})
     hr = surf.sinkage_ratio[np.isfinite(surf.sinkage_ratio)]
     status, counts = np.unique(surf.status, return_counts=True)
     results = {"shape": list(surf.shape), "points": int(surf.sinkage_ratio.size),
@@ -228,7 +254,7 @@ def _solve_surface(p: SurfaceProblem, progress):
 def _solve_forces(p: ForcesProblem, progress):
     h = np.asarray(p.sinkage)[:, None]
     s = np.asarray(p.slip)[None, :]
-    res = wheel_forces(p.wheel, p.soil.soil, h, s)
+    res = wheel_forces(p.wheel, p.soil.soil, h, s, workers=p.run.workers)
     hh, ss = np.broadcast_arrays(h, s)
     cols = {"sinkage": hh, "sinkage_ratio": hh / p.wheel.radius, "slip": ss,
             "drawbar_pull": res.drawbar_pull, "vertical_force": res.vertical_force,
@@ -260,8 +286,8 @@ def _solve_sinkage(p: SinkageProblem, progress):
     w = np.asarray(p.load)[:, None]
     s = np.asarray(p.slip)[None, :]
     ww, ss = np.broadcast_arrays(w, s)
-    h = sinkage_for_load(p.wheel, p.soil.soil, ww, ss)
-    res = wheel_forces(p.wheel, p.soil.soil, h, ss)
+    h = sinkage_for_load(p.wheel, p.soil.soil, ww, ss, workers=p.run.workers)
+    res = wheel_forces(p.wheel, p.soil.soil, h, ss, workers=p.run.workers)
     cols = {"load": ww, "slip": ss, "sinkage": h, "sinkage_ratio": h / p.wheel.radius,
             "drawbar_pull": res.drawbar_pull, "torque": res.torque}
     results = {k: np.asarray(v).tolist() for k, v in cols.items()}

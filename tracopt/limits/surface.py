@@ -11,19 +11,20 @@ fails any step is solved again by the IPOPT multi-start of :func:`tracopt.tracti
 and if that fails too it is NaN with its status.
 
 **Neighbour start** (the default, ``start="neighbour"``). The grid is solved as lines
-along its last axis; the first point of each line by the full method above, each next
-point from its solved neighbours: h/r and the worst slip extrapolated linearly from
-the two before it (constant after one, 0.995 after a "no-limit" neighbour). Only the
-coarse rows from the cell of (prediction - :data:`NEIGHBOUR_MARGIN`) up to h/r = 0.995
-are scanned: the bracket is the *last* coarse ratio with max_s DP >= 0, so rows below
-the lowest nonnegative evaluated row cannot change it, and it is the full scan's
-(evaluated on the same states) whenever an evaluated row is nonnegative; the
-bisections are skipped and the polish starts from the prediction. The certificate is
-the same call (:func:`tracopt.limits.certify.settle`), and any point where the
-prediction's rows hold no nonnegative value, whose "no-limit" is not confirmed or
-that fails the certificate goes to the full method (then IPOPT). A point's result
-depends only on its line, so chunks of whole lines give the same numbers however
-the sweep is cut and wherever it runs.
+along its last axis. Every :data:`tracopt.limits.surface_points.STRIDE`-th point of a
+line and its last are solved by the full method above; the others in rounds, each
+point from the two solved points around it (4, then 2, then 1 apart), all lines of a
+chunk in one batch a round: h/r and the worst slip interpolated linearly in the axis
+value (one "optimal" neighbour: its values; two "no-limit" ones: 0.995). Only the coarse
+rows from the cell of (prediction - 0.02) up to h/r = 0.995 are scanned: the bracket
+is the *last* coarse ratio with max_s DP >= 0, so rows below the lowest nonnegative
+evaluated row cannot change it, and it is the full scan's (the same states) whenever
+an evaluated row is nonnegative; the bisections are skipped and the polish starts from
+the prediction. The certificate is the same call
+(:func:`tracopt.limits.certify.settle`), "no-limit" is confirmed alike, and any point
+whose rows hold no nonnegative value, or that fails the certificate, goes to the full
+method (then IPOPT). A point's result depends only on its line, so chunks of whole
+lines give the same numbers however the sweep is cut and wherever it runs.
 
 **Parallel and distributed sweeps** (docs/scaling.md): the lines are cut into chunks
 run by :func:`tracopt.parallel.sweep.run_sweep`, serially, on local worker processes
@@ -38,7 +39,6 @@ from __future__ import annotations
 import io
 import itertools
 import operator
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -47,18 +47,14 @@ from ..common import validation as v
 from ..common.errors import InputError
 from ..common.io import atomic_write_bytes, atomic_write_text, csv_text
 from ..common.version import __version__
-from ..model.contact import SCAN_QUADRATURE
 from ..model.soil import Soil
 from ..model.wheel import Wheel
 from ..parallel.failures import SweepError, failed_message
 from ..parallel.pool import resolve_workers
 from ..parallel.store import sweep_hash
 from ..parallel.sweep import chunk_bounds, run_sweep
-from .certify import confirm_no_limit, confirm_no_traction, settle
-from .result import MAX_RATIO, TractiveLimitError
-from .scan import bracket, drawbar_pull, scan
-from .slip import check_interval, slip_grid
-from .tractive import tractive_limit
+from .slip import check_interval
+from .surface_points import solve_lines, solve_points
 
 #: Soil parameters that can be swept; each becomes an axis of the surface.
 SWEEPABLE = ("friction_angle", "shear_deformation_modulus", "cohesion", "n")
@@ -125,7 +121,7 @@ class LimitSurface:
         base = list(Soil.parameter_names)
         header = (["radius [m]", "width [m]"] + base
                   + ["slip_lo", "slip_hi", "sinkage_ratio", "worst_slip", "status"])
-        rows = ([params["radius"], self.width,
+        rows = ([params["radius"], params.get("width", self.width),
                  *[params.get(k, getattr(self.soil, k)) for k in base], *self.slip_interval,
                  hr, s, st] for params, hr, s, st in self.points())
         atomic_write_text(path, csv_text(header, rows))
@@ -136,12 +132,10 @@ class LimitSurface:
 PARALLEL_POINTS = 8000
 
 #: Largest chunk (points) of a sweep; chunks are whole lines of the last axis, and a
-#: sweep on W workers is cut into at least 4 W chunks where the lines allow it (no-limit
-#: points are cheap, so equal point counts are not equal work).
-CHUNK_POINTS = 8000
-
-#: The coarse rows of a neighbour start begin at the cell of (prediction - this margin).
-NEIGHBOUR_MARGIN = 0.02
+#: sweep on W workers is cut into at least 2 W chunks where the lines allow it. Larger
+#: chunks cost less per point (every round of the neighbour start is one batch, whose
+#: kernel calls have a fixed cost of ~0.2 ms each); more chunks balance the workers.
+CHUNK_POINTS = 16000
 
 #: Ways to start a point: from its solved neighbour (default) or from the full scan.
 STARTS = ("neighbour", "scan")
@@ -172,7 +166,7 @@ def limit_surface(soil: Soil, radius, friction_angle=None, shear_deformation_mod
         Show a progress bar (default: when stderr is a terminal).
     chunk : int, optional
         Points a chunk (a task, and a vectorised batch), rounded to whole lines of the
-        last axis; default up to :data:`CHUNK_POINTS`, at least 4 chunks a worker.
+        last axis; default up to :data:`CHUNK_POINTS`, at least 2 chunks a worker.
     scan_slips : int
         Slips of the bracketing scan.
     start : {"neighbour", "scan"}
@@ -233,12 +227,87 @@ def limit_surface(soil: Soil, radius, friction_angle=None, shear_deformation_mod
     rad = np.atleast_1d(np.asarray(radius, float))
     for x in rad:
         v.positive("radius", x, " m")
-    spec = surface_spec(soil, rad, float(width), sweeps, (lo, hi), scan_slips, start)
+    axes = {"radius": rad, **sweeps}
+    return _limit_sweep(soil, axes, float(width), (lo, hi), scan_slips, start, chunk, workers,
+                        scheduler, out, progress)
+
+
+#: What :func:`limit_atlas` can sweep: the wheel's radius and width [m] and every soil
+#: parameter (:attr:`tracopt.Soil.parameter_names`; the friction angle in degrees).
+ATLAS_INPUTS = ("radius", "width") + Soil.parameter_names
+
+
+def limit_atlas(soil: Soil, axes: dict, slip=(0.0, 1.0), *, progress: bool | None = None,
+                chunk: int | None = None, scan_slips: int = 9, start: str = "neighbour",
+                workers: int | None = None, scheduler=None, out=None) -> LimitSurface:
+    """Tractive limit over a grid of any wheel and soil inputs (an atlas).
+
+    Parameters
+    ----------
+    soil : Soil
+        Base soil: the parameters that are not axes.
+    axes : dict of str -> array_like
+        The axes in order (the last is solved as lines, see the module notes), from
+        :data:`ATLAS_INPUTS`; ``radius`` and ``width`` [m] must be given (one value is
+        an axis of length 1).
+    slip, progress, chunk, scan_slips, start, workers, scheduler, out
+        As for :func:`limit_surface`.
+
+    Returns
+    -------
+    LimitSurface
+        With ``axes`` in the given order (``width`` among them; ``.width`` is its first
+        value).
+
+    Examples
+    --------
+    >>> import tracopt
+    >>> atlas = limit_atlas(tracopt.soils.get("dry-sand"),
+    ...                     {"radius": [0.1], "width": [0.1, 0.2], "k_phi": [1e6, 2e6]},
+    ...                     progress=False)
+    >>> atlas.shape, atlas.status.ravel().tolist().count("optimal")
+    ((1, 2, 2), 4)
+    """
+    if not isinstance(soil, Soil):
+        raise InputError(f"soil must be a tracopt.Soil, got {type(soil).__name__}")
+    if not isinstance(axes, dict):
+        raise InputError(f"axes must be a dict of input name -> values, got {axes!r}")
+    lo, hi = check_interval(slip)
+    if start not in STARTS:
+        raise InputError(f"start must be one of {', '.join(STARTS)}, got {start!r}")
+    for name in axes:
+        if name not in ATLAS_INPUTS:
+            raise InputError(f"atlas axis {name!r} is not an input; allowed: "
+                             f"{', '.join(ATLAS_INPUTS)}")
+    for name in ("radius", "width"):
+        if name not in axes:
+            raise InputError(f"an atlas needs a {name} axis (one value is an axis of length 1)")
+    checked = {}
+    for name, vals in axes.items():
+        arr = np.atleast_1d(np.asarray(vals, float))
+        if arr.ndim != 1 or arr.size == 0:
+            raise InputError(f"atlas axis {name} must be a non-empty list of numbers")
+        for x in arr:
+            if name in ("radius", "width"):
+                v.positive(name, x, " m")
+            else:
+                soil.replace(**{name: float(x)})
+        checked[name] = arr
+    Wheel(float(checked["radius"].min()), float(checked["width"].min()))
+    return _limit_sweep(soil, checked, None, (lo, hi), _count("scan_slips", scan_slips, 2),
+                        start, chunk, workers, scheduler, out, progress)
+
+
+def _limit_sweep(soil, axes, width, slip, scan_slips, start, chunk, workers, scheduler, out,
+                 progress) -> LimitSurface:
+    """Run the sweep of a surface or an atlas (axes checked) and assemble it."""
+    lo, hi = slip
+    spec = surface_spec(soil, axes, width, slip, scan_slips, start)
     shape = tuple(len(a) for a in spec["axes"].values())
     total, line = int(np.prod(shape)), shape[-1]
     local = resolve_workers(workers, total, PARALLEL_POINTS) if scheduler is None else 1
     if chunk is None:
-        target = min(CHUNK_POINTS, -(-total // (4 * local))) if local > 1 else CHUNK_POINTS
+        target = min(CHUNK_POINTS, -(-total // (2 * local))) if local > 1 else CHUNK_POINTS
         chunk = max(target, line)
     else:
         chunk = _count("chunk", chunk, 1)
@@ -250,38 +319,41 @@ def limit_surface(soil: Soil, radius, friction_angle=None, shear_deformation_mod
         raise SweepError(failed_message("limit surface", run.failed, out), run.failed)
     res = run.assemble()
     timings = {k[2:]: float(res[k].sum()) for k in res if k.startswith("t_")}
+    b = width if width is not None else float(spec["axes"]["width"][0])
     return LimitSurface(dict(spec_axes(spec)), res["sinkage_ratio"].reshape(shape),
                         res["slip"].reshape(shape), res["status"].astype(str).reshape(shape),
-                        soil, float(width), (lo, hi), timings, int(res["fallback"].sum()))
+                        soil, b, (lo, hi), timings, int(res["fallback"].sum()))
 
 
-def surface_spec(soil: Soil, radius, width: float, sweeps: dict, slip, scan_slips: int,
-                 start: str) -> dict:
-    """The inputs of a surface as a small JSON-ready dict (what a worker rebuilds the
-    points from, and what identifies the sweep in an output folder)."""
-    axes = {"radius": [float(x) for x in radius]}
-    axes.update({k: [float(x) for x in vals] for k, vals in sweeps.items()})
+def surface_spec(soil: Soil, axes: dict, width, slip, scan_slips: int, start: str) -> dict:
+    """The inputs of a surface or an atlas as a small JSON-ready dict (what a worker
+    rebuilds the points from, and what identifies the sweep in an output folder);
+    ``width`` None when it is an axis."""
     return {"kind": "limit-surface", "soil": [float(x) for x in soil.parameter_vector()],
-            "soil_name": soil.name, "axes": axes, "width": float(width),
+            "soil_name": soil.name,
+            "axes": {k: [float(x) for x in vals] for k, vals in axes.items()},
+            "width": None if width is None else float(width),
             "slip": [float(slip[0]), float(slip[1])], "scan_slips": int(scan_slips),
             "start": start, "tracopt": __version__}
 
 
 def spec_axes(spec: dict):
-    """(name, ndarray) of the axes of a surface spec, radius first."""
+    """(name, ndarray) of the axes of a surface spec, in order."""
     return [(k, np.asarray(vals, float)) for k, vals in spec["axes"].items()]
 
 
 def spec_problems(spec: dict):
     """Radius, width and soil rows (N, 8) of every point of a surface spec, C order."""
     axes = spec_axes(spec)
-    mesh = np.meshgrid(*(a for _, a in axes), indexing="ij")
-    n = mesh[0].size
+    mesh = dict(zip((k for k, _ in axes),
+                    (m.ravel() for m in np.meshgrid(*(a for _, a in axes), indexing="ij"))))
+    n = int(np.prod([a.size for _, a in axes]))
     P = np.tile(np.asarray(spec["soil"], float), (n, 1))
-    for (k, _), m in zip(axes[1:], mesh[1:]):
-        col = Soil.parameter_names.index(k)
-        P[:, col] = np.radians(m.ravel()) if k == "friction_angle" else m.ravel()
-    return mesh[0].ravel(), np.full(n, spec["width"]), P
+    for k, m in mesh.items():
+        if k not in ("radius", "width"):
+            P[:, Soil.parameter_names.index(k)] = np.radians(m) if k == "friction_angle" else m
+    b = mesh["width"] if "width" in mesh else np.full(n, spec["width"])
+    return mesh["radius"], b, P
 
 
 _PROBLEMS: dict = {}
@@ -304,11 +376,11 @@ def surface_chunk(spec: dict, start: int, stop: int) -> dict:
     lo, hi = spec["slip"]
     soil = Soil.from_vector(spec["soil"], name=spec["soil_name"])
     t = dict.fromkeys(("scan", "settle", "status", "fallback"), 0.0)
-    line = len(spec["axes"][list(spec["axes"])[-1]])
-    if spec["start"] == "neighbour":
-        hr, s, st, ipopt = _solve_lines(R, B, P, line, lo, hi, spec["scan_slips"], soil, t)
+    axis = spec["axes"][list(spec["axes"])[-1]]
+    if spec["start"] == "neighbour" and len(axis) > 2:
+        hr, s, st, ipopt = solve_lines(R, B, P, axis, lo, hi, spec["scan_slips"], soil, t)
     else:
-        hr, s, st, ipopt = _full_points(R, B, P, lo, hi, spec["scan_slips"], soil, t)
+        hr, s, st, ipopt = solve_points(R, B, P, lo, hi, spec["scan_slips"], soil, t)
     m = stop - start
     out = {"sinkage_ratio": hr, "slip": s, "status": np.asarray(st, dtype="U16"),
            "fallback": ipopt}
@@ -324,162 +396,6 @@ def warm_kernels() -> None:
                   workers=1)
 
 
-def _full_points(r, b, P, lo, hi, scan_slips, soil, t):
-    """The full method on a batch, then IPOPT for its "retry" points."""
-    hr, s, st, tt = _solve_chunk(r, b, P, lo, hi, scan_slips)
-    for key, val in tt.items():
-        t[key] += val
-    ipopt = np.zeros(r.size, bool)
-    for k in np.flatnonzero(st == "retry"):  # IPOPT multi-start for the rest
-        ipopt[k] = True
-        t4 = time.perf_counter()
-        try:
-            res = tractive_limit(Wheel(float(r[k]), float(b[k])), _soil_from_row(soil, P[k]),
-                                 (lo, hi) if lo != hi else lo)
-            hr[k], s[k], st[k] = res.sinkage_ratio, res.slip, res.status
-        except TractiveLimitError as exc:
-            st[k] = exc.status
-        t["fallback"] += time.perf_counter() - t4
-    return hr, s, st, ipopt
-
-
-#: Sinkage ratios of the coarse scan of surfaces, refined by bisection.
-COARSE_RATIOS = np.array([0.002, 0.02, 0.06, 0.12, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9,
-                          0.96, MAX_RATIO])
-BISECTIONS = 3
-
-
-def _solve_chunk(r, b, P, lo, hi, scan_slips):
-    """Vectorised limits of a batch: scan, bisection, polish and certificate, statuses.
-
-    Returns (h/r, worst slip, status, timings); status "retry" marks the points to be
-    solved again by the IPOPT multi-start.
-    """
-    t0 = time.perf_counter()
-    slips = slip_grid(lo, hi, scan_slips)
-    grid = scan(r, b, P, COARSE_RATIOS, slips, SCAN_QUADRATURE)
-    m, status = bracket(grid, COARSE_RATIOS)
-    st = status.astype(object)
-    hr = np.full(r.size, np.nan)
-    s = np.full(r.size, np.nan)
-    idx = np.flatnonzero(status == "ok")
-    t = {"scan": 0.0, "settle": 0.0, "status": 0.0}
-    t1 = t0
-    if idx.size:
-        mi = m[idx]
-        a_lo, a_hi = COARSE_RATIOS[mi], COARSE_RATIOS[mi + 1]
-        s0 = slips[np.argmax(grid[idx, mi, :], axis=1)]
-        ri, bi, Pi = r[idx], b[idx], P[idx]
-        for _ in range(BISECTIONS):  # narrow the bracket of max_s DP >= 0
-            mid = 0.5 * (a_lo + a_hi)
-            vals = (
-                drawbar_pull(mid[:, None], slips[None, :], ri[:, None], bi[:, None],
-                             Pi[:, None, :], SCAN_QUADRATURE))
-            pos = vals.max(axis=1) >= 0
-            s0 = np.where(pos, slips[np.argmax(vals, axis=1)], s0)
-            a_lo, a_hi = np.where(pos, mid, a_lo), np.where(pos, a_hi, mid)
-        t1 = time.perf_counter()
-        # the coarse scan may misplace the sign change slightly: allow the next cell
-        upper = np.minimum(a_hi + (a_hi - a_lo), MAX_RATIO)
-        hr_p, s_p, good, _ = settle(a_lo, s0, lo, hi, ri, bi, Pi, np.zeros_like(a_lo), upper)
-        hr[idx[good]], s[idx[good]], st[idx[good]] = hr_p[good], s_p[good], "optimal"
-        st[idx[~good]] = "retry"
-    t2 = time.perf_counter()
-    # "no-limit" and "no-traction" of the coarse scan, confirmed on the accurate model
-    for name, confirm in (("no-limit", confirm_no_limit), ("no-traction", confirm_no_traction)):
-        k = np.flatnonzero(status == name)
-        if k.size:
-            yes = confirm(lo, hi, r[k], b[k], P[k])[0]
-            st[k] = np.where(yes, name, "retry")
-    t3 = time.perf_counter()
-    t = {"scan": t1 - t0, "settle": t2 - t1, "status": t3 - t2}
-    return hr, s, st, t
-
-
-def _solve_lines(r, b, P, line, lo, hi, scan_slips, soil, t):
-    """Limits of whole lines of ``line`` points (C order), each point started from its
-    solved neighbours (module notes); the first of each line and every point the
-    neighbour start gives up on by :func:`_full_points`."""
-    ids = np.arange(r.size).reshape(-1, line)
-    hr, s = np.full(r.size, np.nan), np.full(r.size, np.nan)
-    st = np.empty(r.size, dtype=object)
-    ipopt = np.zeros(r.size, bool)
-
-    def full(k):
-        hr[k], s[k], st[k], ipopt[k] = _full_points(r[k], b[k], P[k], lo, hi, scan_slips,
-                                                     soil, t)
-
-    full(ids[:, 0])
-    for j in range(1, line):
-        cur, prev = ids[:, j], ids[:, j - 1]
-        ok = (st[prev] == "optimal") | (st[prev] == "no-limit")
-        pred = np.where(st[prev] == "no-limit", MAX_RATIO, hr[prev])
-        s_pred = s[prev].copy()
-        if j >= 2:  # linear extrapolation from the two before
-            prev2 = ids[:, j - 2]
-            both = (st[prev] == "optimal") & (st[prev2] == "optimal")
-            pred = np.where(both, 2 * hr[prev] - hr[prev2], pred)
-            s_pred = np.where(both, np.clip(2 * s[prev] - s[prev2], lo, hi), s_pred)
-        rest = cur[~ok]
-        if ok.any():
-            c = cur[ok]
-            hr[c], s[c], st[c] = _neighbour_step(r[c], b[c], P[c], pred[ok], s_pred[ok], lo, hi,
-                                                 scan_slips, t)
-            rest = np.concatenate([rest, c[st[c] == "full"]])
-        if rest.size:
-            full(np.sort(rest))
-    return hr, s, st, ipopt
-
-
-def _neighbour_step(r, b, P, hr_pred, s_pred, lo, hi, scan_slips, t):
-    """One point of each of N lines from a prediction: (h/r, slip, status), status
-    "optimal", "no-limit" (confirmed) or "full" where the full method must decide."""
-    t0 = time.perf_counter()
-    n, last = r.size, COARSE_RATIOS.size - 1
-    slips = slip_grid(lo, hi, scan_slips)
-    m_lo = np.clip(np.searchsorted(COARSE_RATIOS, hr_pred - NEIGHBOUR_MARGIN, side="right") - 1,
-                   0, last)
-    m_lo = np.where(np.isfinite(hr_pred), m_lo, 0)
-    counts = last + 1 - m_lo
-    pt = np.repeat(np.arange(n), counts)
-    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    row = m_lo[pt] + (np.arange(pt.size) - first[pt])
-    vals = drawbar_pull(COARSE_RATIOS[row][:, None], slips[None, :], r[pt][:, None],
-                        b[pt][:, None], P[pt][:, None, :], SCAN_QUADRATURE)
-    nonneg = vals.max(axis=1) >= 0
-    m = np.full(n, -1)
-    np.maximum.at(m, pt[nonneg], row[nonneg])  # the last coarse ratio with max_s DP >= 0
-    st = np.full(n, "full", dtype=object)
-    hr, s = np.full(n, np.nan), np.full(n, np.nan)
-    t1 = time.perf_counter()
-    t["scan"] += t1 - t0
-    k = np.flatnonzero(m == last)  # "no-limit", confirmed on the accurate model
-    if k.size:
-        yes = confirm_no_limit(lo, hi, r[k], b[k], P[k])[0]
-        st[k[yes]] = "no-limit"
-    t2 = time.perf_counter()
-    t["status"] += t2 - t1
-    idx = np.flatnonzero((m >= 0) & (m < last))
-    if idx.size == 0:
-        return hr, s, st
-    mi = m[idx]
-    a_lo, a_hi = COARSE_RATIOS[mi], COARSE_RATIOS[mi + 1]
-    s0 = np.clip(s_pred[idx], lo, hi)
-    nos = np.flatnonzero(~np.isfinite(s0))  # after a no-limit neighbour: row m's best slip
-    if nos.size:
-        at_m = first[idx[nos]] + (mi[nos] - m_lo[idx[nos]])
-        s0[nos] = slips[np.argmax(vals[at_m], axis=1)]
-    # the polish from the prediction; the same safeguards and certificate as the full
-    # method (whose bisected bracket ends at most 1/8 of the cell below the cell's top)
-    upper = np.minimum(a_hi + (a_hi - a_lo) / 8, MAX_RATIO)
-    hr0 = np.clip(hr_pred[idx], a_lo, a_hi)
-    hr_p, s_p, good, _ = settle(hr0, s0, lo, hi, r[idx], b[idx], P[idx], np.zeros_like(a_lo),
-                                upper)
-    hr[idx[good]], s[idx[good]], st[idx[good]] = hr_p[good], s_p[good], "optimal"
-    t["settle"] += time.perf_counter() - t2
-    return hr, s, st
-
-
 def _count(name: str, value, lo: int) -> int:
     """An integer >= lo, else an InputError naming ``name``."""
     try:
@@ -489,7 +405,3 @@ def _count(name: str, value, lo: int) -> int:
     if k < lo:
         raise InputError(f"{name} must be an integer >= {lo}, got {value!r}")
     return k
-
-
-def _soil_from_row(soil: Soil, row) -> Soil:
-    return Soil.from_vector(row, name=soil.name)

@@ -68,7 +68,7 @@ def chunk_bounds(total: int, chunk: int, unit: int = 1) -> list:
 
     Examples
     --------
-    >>> chunk_bounds(10, 4), chunk_bounds(12, 5, unit=3)
+    >>> chunk_bounds(10, 4), chunk_bounds(12, 7, unit=3)
     ([(0, 4), (4, 8), (8, 10)], [(0, 6), (6, 12)])
     """
     step = max(unit, (max(int(chunk), 1) // unit) * unit) if unit > 1 else max(int(chunk), 1)

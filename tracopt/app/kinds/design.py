@@ -163,7 +163,7 @@ def parse(err, table: dict, common: dict) -> DesignProblem:
 def solve(problem: DesignProblem, progress) -> Solved:
     """Solve a design problem: the optimum, its checks and (if asked) the front."""
     spec, soils = problem.spec, problem.soils
-    res = design(spec, soils, starts=problem.starts)
+    res = design(spec, soils, starts=problem.starts, workers=problem.run.workers)
     results = res.as_dict()
     lines = [f"  {res.status}: {res.message}"]
     files = []

@@ -1,0 +1,222 @@
+"""Solving batches of surface points: the full method and the neighbour start.
+
+The methods of :mod:`tracopt.limits.surface` (its module notes describe them) on
+arrays of N problems (radius, width, soil rows): :func:`solve_points` by the coarse
+scan, bisection and certificate, then IPOPT for the rest; :func:`solve_lines` for whole
+lines of a grid, started from solved neighbours.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..model.contact import SCAN_QUADRATURE
+from ..model.soil import Soil
+from ..model.wheel import Wheel
+from .certify import confirm_no_limit, confirm_no_traction, settle
+from .result import MAX_RATIO, TractiveLimitError
+from .scan import bracket, drawbar_pull, scan
+from .slip import slip_grid
+from .tractive import tractive_limit
+
+#: The coarse rows of a neighbour start begin at the cell of (prediction - this margin).
+NEIGHBOUR_MARGIN = 0.02
+
+
+def solve_points(r, b, P, lo, hi, scan_slips, soil, t):
+    """The full method on a batch, then IPOPT for its "retry" points."""
+    hr, s, st, tt = _solve_chunk(r, b, P, lo, hi, scan_slips)
+    for key, val in tt.items():
+        t[key] += val
+    ipopt = np.zeros(r.size, bool)
+    for k in np.flatnonzero(st == "retry"):  # IPOPT multi-start for the rest
+        ipopt[k] = True
+        t4 = time.perf_counter()
+        try:
+            res = tractive_limit(Wheel(float(r[k]), float(b[k])), Soil.from_vector(P[k], name=soil.name),
+                                 (lo, hi) if lo != hi else lo)
+            hr[k], s[k], st[k] = res.sinkage_ratio, res.slip, res.status
+        except TractiveLimitError as exc:
+            st[k] = exc.status
+        t["fallback"] += time.perf_counter() - t4
+    return hr, s, st, ipopt
+
+
+#: Sinkage ratios of the coarse scan of surfaces, refined by bisection.
+COARSE_RATIOS = np.array([0.002, 0.02, 0.06, 0.12, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9,
+                          0.96, MAX_RATIO])
+BISECTIONS = 3
+
+
+def _solve_chunk(r, b, P, lo, hi, scan_slips):
+    """Vectorised limits of a batch: scan, bisection, polish and certificate, statuses.
+
+    Returns (h/r, worst slip, status, timings); status "retry" marks the points to be
+    solved again by the IPOPT multi-start.
+    """
+    t0 = time.perf_counter()
+    slips = slip_grid(lo, hi, scan_slips)
+    grid = scan(r, b, P, COARSE_RATIOS, slips, SCAN_QUADRATURE)
+    m, status = bracket(grid, COARSE_RATIOS)
+    st = status.astype(object)
+    hr = np.full(r.size, np.nan)
+    s = np.full(r.size, np.nan)
+    idx = np.flatnonzero(status == "ok")
+    t = {"scan": 0.0, "settle": 0.0, "status": 0.0}
+    t1 = t0
+    if idx.size:
+        mi = m[idx]
+        a_lo, a_hi = COARSE_RATIOS[mi], COARSE_RATIOS[mi + 1]
+        s0 = slips[np.argmax(grid[idx, mi, :], axis=1)]
+        ri, bi, Pi = r[idx], b[idx], P[idx]
+        for _ in range(BISECTIONS):  # narrow the bracket of max_s DP >= 0
+            mid = 0.5 * (a_lo + a_hi)
+            vals = (
+                drawbar_pull(mid[:, None], slips[None, :], ri[:, None], bi[:, None],
+                             Pi[:, None, :], SCAN_QUADRATURE))
+            pos = vals.max(axis=1) >= 0
+            s0 = np.where(pos, slips[np.argmax(vals, axis=1)], s0)
+            a_lo, a_hi = np.where(pos, mid, a_lo), np.where(pos, a_hi, mid)
+        t1 = time.perf_counter()
+        # the coarse scan may misplace the sign change slightly: allow the next cell
+        upper = np.minimum(a_hi + (a_hi - a_lo), MAX_RATIO)
+        hr_p, s_p, good, _ = settle(a_lo, s0, lo, hi, ri, bi, Pi, np.zeros_like(a_lo), upper)
+        hr[idx[good]], s[idx[good]], st[idx[good]] = hr_p[good], s_p[good], "optimal"
+        st[idx[~good]] = "retry"
+    t2 = time.perf_counter()
+    # "no-limit" and "no-traction" of the coarse scan, confirmed on the accurate model
+    for name, confirm in (("no-limit", confirm_no_limit), ("no-traction", confirm_no_traction)):
+        k = np.flatnonzero(status == name)
+        if k.size:
+            yes = confirm(lo, hi, r[k], b[k], P[k])[0]
+            st[k] = np.where(yes, name, "retry")
+    t3 = time.perf_counter()
+    t = {"scan": t1 - t0, "settle": t2 - t1, "status": t3 - t2}
+    return hr, s, st, t
+
+
+#: Points of a line solved by the full method before the neighbour start: every
+#: :data:`STRIDE`-th and the last; the others are solved in log2(STRIDE) rounds, each
+#: from the two solved points around it, all lines of a chunk in one batch a round.
+STRIDE = 8
+
+
+def line_rounds(line: int) -> list:
+    """The points of a line of ``line`` points in the order they are solved:
+    ``[(points, left, right), ...]``, ``points`` of the first entry solved by the full
+    method (left and right None), the others from their solved neighbours ``left`` and
+    ``right`` (indices along the line).
+
+    Examples
+    --------
+    >>> [r[0].tolist() for r in line_rounds(7)]
+    [[0, 6], [4], [2], [1, 3, 5]]
+    >>> line_rounds(7)[1][1].tolist(), line_rounds(7)[1][2].tolist()
+    ([0], [6])
+    """
+    solved = np.zeros(line, bool)
+    first = np.union1d(np.arange(0, line, STRIDE), [line - 1])
+    solved[first] = True
+    out = [(first, None, None)]
+    d = STRIDE // 2
+    while d >= 1:
+        pts = np.array([i for i in range(d, line, 2 * d) if not solved[i]], int)
+        if pts.size:
+            done = np.flatnonzero(solved)
+            right = done[np.searchsorted(done, pts)]
+            out.append((pts, pts - d, right))
+            solved[pts] = True
+        d //= 2
+    return out
+
+
+def solve_lines(r, b, P, axis, lo, hi, scan_slips, soil, t):
+    """Limits of whole lines along the last axis (values ``axis``, C order): every
+    :data:`STRIDE`-th point and the last by :func:`solve_points`, the others from their
+    solved neighbours (module notes), and every point the neighbour start gives up on
+    by :func:`solve_points` again."""
+    line = len(axis)
+    ids = np.arange(r.size).reshape(-1, line)
+    x = np.asarray(axis, float)
+    hr, s = np.full(r.size, np.nan), np.full(r.size, np.nan)
+    st = np.empty(r.size, dtype=object)
+    ipopt = np.zeros(r.size, bool)
+
+    def full(k):
+        hr[k], s[k], st[k], ipopt[k] = solve_points(r[k], b[k], P[k], lo, hi, scan_slips,
+                                                     soil, t)
+
+    rounds = line_rounds(line)
+    full(ids[:, rounds[0][0]].ravel())
+    for pts, left, right in rounds[1:]:
+        cur, li, ri = (ids[:, q].ravel() for q in (pts, left, right))
+        w = np.broadcast_to((x[pts] - x[left]) / (x[right] - x[left]), ids[:, pts].shape).ravel()
+        opt_l, opt_r = st[li] == "optimal", st[ri] == "optimal"
+        nol_l, nol_r = st[li] == "no-limit", st[ri] == "no-limit"
+        ok = (opt_l | nol_l) & (opt_r | nol_r)
+        # linear interpolation between two optimal neighbours, else the optimal one's
+        # values, else (both "no-limit") h/r = 0.995 and no slip
+        pred = np.where(opt_l & opt_r, hr[li] + w * (hr[ri] - hr[li]),
+                        np.where(opt_l, hr[li], np.where(opt_r, hr[ri], MAX_RATIO)))
+        s_pred = np.where(opt_l & opt_r, s[li] + w * (s[ri] - s[li]),
+                          np.where(opt_l, s[li], np.where(opt_r, s[ri], np.nan)))
+        rest = cur[~ok]
+        if ok.any():
+            c = cur[ok]
+            hr[c], s[c], st[c] = _neighbour_step(r[c], b[c], P[c], pred[ok], s_pred[ok], lo, hi,
+                                                 scan_slips, t)
+            rest = np.concatenate([rest, c[st[c] == "full"]])
+        if rest.size:
+            full(np.sort(rest))
+    return hr, s, st, ipopt
+
+
+def _neighbour_step(r, b, P, hr_pred, s_pred, lo, hi, scan_slips, t):
+    """One point of each of N lines from a prediction: (h/r, slip, status), status
+    "optimal", "no-limit" (confirmed) or "full" where the full method must decide."""
+    t0 = time.perf_counter()
+    n, last = r.size, COARSE_RATIOS.size - 1
+    slips = slip_grid(lo, hi, scan_slips)
+    m_lo = np.clip(np.searchsorted(COARSE_RATIOS, hr_pred - NEIGHBOUR_MARGIN, side="right") - 1,
+                   0, last)
+    m_lo = np.where(np.isfinite(hr_pred), m_lo, 0)
+    counts = last + 1 - m_lo
+    pt = np.repeat(np.arange(n), counts)
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    row = m_lo[pt] + (np.arange(pt.size) - first[pt])
+    vals = drawbar_pull(COARSE_RATIOS[row][:, None], slips[None, :], r[pt][:, None],
+                        b[pt][:, None], P[pt][:, None, :], SCAN_QUADRATURE)
+    nonneg = vals.max(axis=1) >= 0
+    m = np.full(n, -1)
+    np.maximum.at(m, pt[nonneg], row[nonneg])  # the last coarse ratio with max_s DP >= 0
+    st = np.full(n, "full", dtype=object)
+    hr, s = np.full(n, np.nan), np.full(n, np.nan)
+    t1 = time.perf_counter()
+    t["scan"] += t1 - t0
+    k = np.flatnonzero(m == last)  # "no-limit", confirmed on the accurate model
+    if k.size:
+        yes = confirm_no_limit(lo, hi, r[k], b[k], P[k])[0]
+        st[k[yes]] = "no-limit"
+    t2 = time.perf_counter()
+    t["status"] += t2 - t1
+    idx = np.flatnonzero((m >= 0) & (m < last))
+    if idx.size == 0:
+        return hr, s, st
+    mi = m[idx]
+    a_lo, a_hi = COARSE_RATIOS[mi], COARSE_RATIOS[mi + 1]
+    s0 = np.clip(s_pred[idx], lo, hi)
+    nos = np.flatnonzero(~np.isfinite(s0))  # after a no-limit neighbour: row m's best slip
+    if nos.size:
+        at_m = first[idx[nos]] + (mi[nos] - m_lo[idx[nos]])
+        s0[nos] = slips[np.argmax(vals[at_m], axis=1)]
+    # the polish from the prediction; the same safeguards and certificate as the full
+    # method (whose bisected bracket ends at most 1/8 of the cell below the cell's top)
+    upper = np.minimum(a_hi + (a_hi - a_lo) / 8, MAX_RATIO)
+    hr0 = np.clip(hr_pred[idx], a_lo, a_hi)
+    hr_p, s_p, good, _ = settle(hr0, s0, lo, hi, r[idx], b[idx], P[idx], np.zeros_like(a_lo),
+                                upper)
+    hr[idx[good]], s[idx[good]], st[idx[good]] = hr_p[good], s_p[good], "optimal"
+    t["settle"] += time.perf_counter() - t2
+    return hr, s, st
