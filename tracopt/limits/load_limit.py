@@ -73,6 +73,7 @@ from .certify import confirm_no_traction
 from .result import MAX_RATIO, TractiveLimitError
 from .slip import BRAKING_SPACING, check_interval, slip_grid
 from .slip_loads import Wheels, load_slopes, slip_loads
+from .surface import ATLAS_INPUTS, spec_problems, surface_spec
 
 #: Uniform slips of the grid over an interval (before the refinements near s = 0).
 CRITICAL_SLIPS = 17
@@ -248,6 +249,64 @@ def critical_load(wheel: Wheel | None = None, soil: Soil | None = None, slip=(0.
 
 #: Grids of at least this many wheels use all local cores by default (``workers=None``).
 PARALLEL_WHEELS = 512
+
+
+def critical_load_atlas(soil: Soil, axes: dict, slip=(0.0, 1.0), *,
+                        progress: bool | None = None, chunk: int = 256,
+                        workers: int | None = None, scheduler=None,
+                        out=None) -> CriticalLoadGrid:
+    """Critical loads over a grid of any wheel and soil inputs (the axes of
+    :func:`tracopt.limits.surface.limit_atlas`, radius and width among them).
+
+    Returns a :class:`CriticalLoadGrid` of the grid's shape (``radius`` and ``width``
+    broadcast to it; ``soil`` the base soil), NaN with the status where no value was
+    found; ``chunk``, ``workers``, ``scheduler`` and ``out`` as for :func:`critical_load`.
+
+    Examples
+    --------
+    >>> import tracopt
+    >>> from tracopt.limits.load_limit import critical_load_atlas
+    >>> grid = critical_load_atlas(tracopt.soils.get("lunar"),
+    ...                            {"radius": [0.1], "width": [0.1], "cohesion": [170.0]},
+    ...                            slip=1.0, progress=False)
+    >>> round(float(grid.load[0, 0, 0]), 3)  # the lunar soil's own cohesion
+    213.99
+    """
+    if not isinstance(soil, Soil):
+        raise InputError(f"soil must be a tracopt.Soil, got {type(soil).__name__}")
+    lo, hi = check_interval(slip)
+    bad = [k for k in axes if k not in ATLAS_INPUTS] + [
+        k for k in ("radius", "width") if k not in axes]
+    if bad:
+        raise InputError(f"atlas axes must include radius and width and come from "
+                         f"{', '.join(ATLAS_INPUTS)}; got {list(axes)}")
+    spec = surface_spec(soil, axes, None, (lo, hi), 2, "scan")
+    spec["kind"] = "critical-load-atlas"
+    shape = tuple(len(a) for a in spec["axes"].values())
+    total = int(np.prod(shape))
+    run = run_sweep(critical_atlas_chunk, spec, chunk_bounds(total, _positive_count("chunk", chunk)),
+                    workers=resolve_workers(workers, total, PARALLEL_WHEELS) if scheduler is None
+                    else 1, scheduler=scheduler, out=out, shape=shape, progress=progress,
+                    label="critical load", warm=_warm)
+    if run.failed:
+        raise SweepError(failed_message("critical load", run.failed, out), run.failed)
+    res = run.assemble()
+    r, b, _ = spec_problems(spec)
+    hr = res["sinkage_ratio"].reshape(shape)
+    return CriticalLoadGrid(res["load"].reshape(shape), hr * r.reshape(shape), hr,
+                            res["slip"].reshape(shape), res["status"].astype(str).reshape(shape),
+                            r.reshape(shape), b.reshape(shape), soil, (lo, hi))
+
+
+def critical_atlas_chunk(spec: dict, start: int, stop: int) -> dict:
+    """The points [start, stop) of a critical-load atlas spec (one task of a sweep)."""
+    if spec.get("tracopt") != __version__:
+        raise InputError(f"this worker runs tracopt {__version__}, the sweep was started "
+                         f"with tracopt {spec.get('tracopt')}: install the same version")
+    r, b, P = (x[start:stop] for x in spec_problems(spec))
+    out = _solve(r, b, P[0] if r.size == 1 else P, *spec["slip"])
+    return {k: np.asarray(out[k], dtype="U16" if k == "status" else float)
+            for k in ("load", "sinkage_ratio", "slip", "status")}
 
 
 def critical_chunk(spec: dict, start: int, stop: int) -> dict:

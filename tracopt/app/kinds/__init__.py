@@ -1,4 +1,4 @@
-"""Problem kinds defined next to their domain: ``mpc``, ``design`` and ``fit``.
+"""Problem kinds defined next to their domain: ``mpc``, ``design``, ``fit`` and ``atlas``.
 
 The contract of a problem kind
 ------------------------------
@@ -13,7 +13,7 @@ A kind is a module registered in :data:`tracopt.app.problems.PLUGIN_KINDS` (kind
 ``parse(err, table, common) -> Problem``
     Validate the kind's sections of ``table`` (the TOML as a dict) and return a frozen
     dataclass derived from :class:`tracopt.app.problems.Problem`, built with
-    ``**common`` (kind, origin, title, description, output). Every check goes through
+    ``**common`` (kind, origin, title, description, output, run). Every check goes through
     ``err``, a :class:`tracopt.app.checks.Validator` (``err.keys``, ``err.number``,
     ``err.grid``, ``err.api``, ``err.fail``, ...), and the shared sections through
     :func:`tracopt.app.checks.parse_wheel` and :func:`tracopt.app.checks.parse_soil`, so
@@ -27,7 +27,9 @@ A kind is a module registered in :data:`tracopt.app.problems.PLUGIN_KINDS` (kind
     whole, e.g. with :func:`tracopt.common.io.atomic_write_text`). ``solve`` writes
     nothing: :func:`tracopt.app.runner.solve` calls the writers once everything is
     computed, then ``summary.json``. ``progress`` is True, False or None (a bar on a
-    terminal) and may be ignored.
+    terminal) and may be ignored. ``problem.run`` (:class:`tracopt.app.problems.RunOptions`,
+    from ``[run]`` and the ``tracopt run`` options) holds ``workers``, ``scheduler``
+    and ``chunks`` for a kind that sweeps (docs/scaling.md); others ignore it.
 
 A value the computation rejects is an :class:`tracopt.common.errors.InputError` (the
 runner reports it as a ProblemError of the file), a failed computation a
