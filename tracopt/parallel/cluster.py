@@ -90,11 +90,11 @@ def run_on_cluster(scheduler, task, spec, bounds, todo, done, fail, warm=None,
         futures = [client.submit(task, spec, *bounds[i], key=f"{chunk_name(i)}-{tag}",
                                  pure=False) for i in todo]
         killed = _collect(distributed, futures, todo, done, fail)
-        for i in killed:  # alone now: only the culprit fails again
+        for i in sorted(killed):  # alone now: only the culprit fails again
             futures = [client.submit(task, spec, *bounds[i], key=f"{chunk_name(i)}-{tag}-alone",
                                      pure=False)]
-            for j in _collect(distributed, futures, [i], done, fail):
-                fail(j, failure_text(futures[0].exception()))
+            for j, text in _collect(distributed, futures, [i], done, fail).items():
+                fail(j, text)
     except BaseException:
         if not own:  # an interrupt or a bug: nothing of this sweep keeps running
             client.cancel(futures)
@@ -104,16 +104,17 @@ def run_on_cluster(scheduler, task, spec, bounds, todo, done, fail, warm=None,
             client.close()
 
 
-def _collect(distributed, futures, todo, done, fail) -> list:
-    """Results as they finish; returns the chunks that failed with KilledWorker."""
+def _collect(distributed, futures, todo, done, fail) -> dict:
+    """Results as they finish; returns {chunk: error} of those that failed with
+    KilledWorker."""
     index = {f.key: i for f, i in zip(futures, todo)}
-    killed = []
+    killed = {}
     for f in distributed.as_completed(futures):
         i = index[f.key]
         if f.status == "error":
             exc = f.exception()
             if isinstance(exc, distributed.KilledWorker):
-                killed.append(i)  # perhaps a bystander of the chunk that kills
+                killed[i] = failure_text(exc)  # perhaps a bystander of the chunk that kills
             elif isinstance(exc, CHUNK_ERRORS):
                 fail(i, failure_text(exc))
             else:
@@ -121,4 +122,4 @@ def _collect(distributed, futures, todo, done, fail) -> list:
         else:
             done(i, f.result())
         f.release()
-    return sorted(killed)
+    return killed
