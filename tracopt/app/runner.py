@@ -234,7 +234,7 @@ def _solve_surface(p: SurfaceProblem, progress):
                "fallbacks": surf.fallbacks}
     inputs = {"soil": p.soil.as_dict(), "width": p.width, "slip": p.slip,
               "axes": {k: list(v) for k, v in p.axes}}
-    t = sum(surf.timings.values())
+    t = sum(v for k, v in surf.timings.items() if k != "cpu")
     lines = [f"  {' x '.join(map(str, surf.shape))} = {surf.sinkage_ratio.size} points "
              f"({', '.join(surf.axes)}): "
              + ", ".join(f"{c} {s}" for s, c in results["status"].items())

@@ -39,6 +39,7 @@ from __future__ import annotations
 import io
 import itertools
 import operator
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -81,7 +82,8 @@ class LimitSurface:
     width : float [m]
     slip_interval : tuple
     timings : dict
-        Seconds spent per stage.
+        Seconds spent per stage (wall clock, summed over the chunks), and ``cpu``: the
+        CPU seconds of the chunks, summed over the processes that ran them.
     """
 
     axes: dict
@@ -376,6 +378,7 @@ def surface_chunk(spec: dict, start: int, stop: int) -> dict:
     lo, hi = spec["slip"]
     soil = Soil.from_vector(spec["soil"], name=spec["soil_name"])
     t = dict.fromkeys(("scan", "settle", "status", "fallback"), 0.0)
+    cpu = time.process_time()
     axis = spec["axes"][list(spec["axes"])[-1]]
     if spec["start"] == "neighbour" and len(axis) > 2:
         hr, s, st, ipopt = solve_lines(R, B, P, axis, lo, hi, spec["scan_slips"], soil, t)
@@ -384,6 +387,7 @@ def surface_chunk(spec: dict, start: int, stop: int) -> dict:
     m = stop - start
     out = {"sinkage_ratio": hr, "slip": s, "status": np.asarray(st, dtype="U16"),
            "fallback": ipopt}
+    t["cpu"] = time.process_time() - cpu  # this chunk's CPU time (of its process)
     out.update({f"t_{k}": np.full(m, val / m) for k, val in t.items()})
     return out
 

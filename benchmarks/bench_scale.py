@@ -1,0 +1,133 @@
+"""Sweeps on all cores and on Dask: points/s of a limit surface, measured in one run.
+
+    python benchmarks/bench_scale.py [--n 40] [--repeat 3] [--no-dask]
+
+The n x n x n surface of benchmarks/bench_surface.py (dry sand, b = 0.1 m, slips [0, 1];
+r in [0.05, 1] m, phi in [20, 45] deg, K in [0.005, 0.05] m), solved in this process,
+alternating, ``--repeat`` times:
+
+* ``scan``: serially with the full scan start (``start="scan"``, the method before the
+  neighbour start), CPU time per point: the baseline of the per-point cost;
+* ``serial``: serially with the neighbour start (the default), CPU time per point and
+  wall-clock points/s: the baseline of the speed-ups;
+* ``2 local workers``: ``workers=2`` (the pool started and warmed before the timing);
+* ``2-worker LocalCluster``: ``scheduler=`` a ``dask.distributed.LocalCluster`` of two
+  worker processes (started and warmed before the timing).
+
+Every parallel result is checked bitwise against the serial one. Printed per
+repetition: wall and CPU time, points/s, ratios against the serial run of the same
+repetition, and the 1-minute load average before and after (the machine is shared: a
+load above the number of cores slows every wall-clock number); then the medians. The
+CPU seconds of the chunks summed over the workers show how much the work itself grew
+when two processes ran at once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+
+import tracopt
+from tracopt.limits.surface import warm_kernels
+from tracopt.parallel.pool import process_pool
+
+
+def same(a, b) -> bool:
+    return (np.array_equal(a.sinkage_ratio, b.sinkage_ratio, equal_nan=True)
+            and np.array_equal(a.slip, b.slip, equal_nan=True)
+            and np.array_equal(a.status, b.status))
+
+
+def timed(label, rec, fn):
+    load0 = os.getloadavg()[0]
+    t, c = time.perf_counter(), time.process_time()
+    out = fn()
+    wall, cpu = time.perf_counter() - t, time.process_time() - c
+    load1 = os.getloadavg()[0]
+    rec.setdefault(label, []).append({"wall": wall, "cpu": cpu, "load": (load0, load1),
+                                      "chunk_cpu": out.timings.get("cpu", float("nan"))})
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--n", type=int, default=40)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--no-dask", action="store_true")
+    args = ap.parse_args()
+    soil = tracopt.soils.get("dry-sand")
+    n = args.n
+    grid = (np.linspace(0.05, 1.0, n), np.linspace(20.0, 45.0, n), np.linspace(0.005, 0.05, n))
+    N = n ** 3
+    warm_kernels()
+    t = time.perf_counter()
+    pool = process_pool(2, warm_kernels)
+    list(pool.map(abs, range(4)))  # both workers started and warm
+    print(f"local pool of 2 workers started and warmed in {time.perf_counter() - t:.2f} s")
+    client = cluster = None
+    if not args.no_dask:
+        from dask.distributed import Client, LocalCluster
+
+        t = time.perf_counter()
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        client = Client(cluster)
+        tracopt.limit_surface(soil, [0.1, 0.2], [30.0], np.linspace(0.01, 0.02, 4),
+                              scheduler=client, progress=False, chunk=4)
+        print(f"LocalCluster of 2 workers started and warmed in {time.perf_counter() - t:.2f} s")
+    rec = {}
+    kw = {"progress": False}
+    try:
+        for rep in range(args.repeat):
+            scan = timed("scan", rec, lambda: tracopt.limit_surface(
+                soil, *grid, start="scan", workers=1, **kw))
+            serial = timed("serial", rec, lambda: tracopt.limit_surface(
+                soil, *grid, workers=1, **kw))
+            local = timed("2 local workers", rec, lambda: tracopt.limit_surface(
+                soil, *grid, workers=2, **kw))
+            runs = [("2 local workers", local)]
+            if client is not None:
+                dask = timed("2-worker LocalCluster", rec, lambda: tracopt.limit_surface(
+                    soil, *grid, scheduler=client, **kw))
+                runs.append(("2-worker LocalCluster", dask))
+            ok = np.array_equal(scan.status, serial.status)
+            both = serial.status == "optimal"
+            dmax = float(np.max(np.abs(scan.sinkage_ratio[both] - serial.sinkage_ratio[both])))
+            print(f"rep {rep}: scan vs neighbour start: statuses equal {ok}, "
+                  f"max |dh/r| {dmax:.2e}; fallbacks {scan.fallbacks} / {serial.fallbacks}")
+            for label, res in runs:
+                print(f"  {label}: bitwise equal to serial {same(serial, res)}")
+            base = rec["serial"][-1]["wall"]
+            for label in rec:
+                r = rec[label][-1]
+                print(f"  {label:22s} wall {r['wall']:6.2f} s ({N / r['wall']:7.0f} points/s, "
+                      f"{base / r['wall']:.2f}x serial), CPU here {1e6 * r['cpu'] / N:6.1f} "
+                      f"us/point, chunk CPU {r['chunk_cpu']:6.2f} s, load "
+                      f"{r['load'][0]:.2f}->{r['load'][1]:.2f}", flush=True)
+    finally:
+        if client is not None:
+            client.close()
+            cluster.close()
+    med = {k: {f: float(np.median([r[f] for r in v])) for f in ("wall", "cpu", "chunk_cpu")}
+           for k, v in rec.items()}
+    loads = [x for v in rec.values() for r in v for x in r["load"]]
+    print(f"\nmedians over {args.repeat} runs, {n}^3 = {N} points, load average "
+          f"{min(loads):.2f}-{max(loads):.2f} on {os.cpu_count()} cores:")
+    for label, m in med.items():
+        print(f"  {label:22s} {N / m['wall']:7.0f} points/s ({med['serial']['wall'] / m['wall']:.2f}x "
+              f"serial), chunk CPU {1e6 * m['chunk_cpu'] / N:6.1f} us/point")
+    print(f"  per-point CPU, one core: scan start {1e6 * med['scan']['cpu'] / N:.1f} us, "
+          f"neighbour start {1e6 * med['serial']['cpu'] / N:.1f} us "
+          f"(ratio {med['serial']['cpu'] / med['scan']['cpu']:.3f})")
+    for label in ("2 local workers", "2-worker LocalCluster"):
+        if label in med:
+            est = med["serial"]["chunk_cpu"] / (med[label]["chunk_cpu"] / 2)
+            print(f"  {label}: with two free cores and balanced chunks at most {est:.2f}x "
+                  f"(serial chunk CPU / half the parallel chunk CPU)")
+
+
+if __name__ == "__main__":
+    main()
