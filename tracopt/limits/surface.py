@@ -130,8 +130,9 @@ class LimitSurface:
 
 
 #: Surfaces of at least this many points use all local cores by default (``workers=None``):
-#: below, starting the worker processes costs more than they save.
-PARALLEL_POINTS = 8000
+#: below, starting the worker processes (2-7 s on a loaded 2-core machine, once per
+#: process) costs about what they save.
+PARALLEL_POINTS = 20000
 
 #: Largest chunk (points) of a sweep; chunks are whole lines of the last axis, and a
 #: sweep on W workers is cut into at least 2 W chunks where the lines allow it. Larger

@@ -4,9 +4,9 @@ Imported only when a sweep is given ``scheduler=`` (``import dask.distributed`` 
 ~1 s); without Dask installed that is one InputError naming the extra to install.
 
 * ``scheduler`` is a ``distributed.Client`` (used as it is) or an address
-  ``tcp://host:8786`` (a client is opened for the sweep with ``connect_timeout`` and
-  closed after it). An address that cannot be reached, or a malformed one, is one
-  InputError after at most ``connect_timeout`` seconds.
+  ``tcp://host:8786`` (a client is opened for the sweep, trying for 10 s or
+  ``$TRACOPT_CONNECT_TIMEOUT``, and closed after it). An address that cannot be
+  reached, or a malformed one, is one InputError after at most that time.
 * one task a chunk, keyed ``<chunk name>-<sweep hash>``; the workers return arrays and
   the client writes them, so workers need no access to the output folder.
 * every worker runs ``warm`` (loading the compiled kernels, or compiling them once per
@@ -22,12 +22,30 @@ Imported only when a sweep is given ``scheduler=`` (``import dask.distributed`` 
 
 from __future__ import annotations
 
+import os
+
 from ..common.errors import InputError
 from .failures import CHUNK_ERRORS, failure_text
 from .store import chunk_name, sweep_hash
 
 #: What to install for ``scheduler=``.
 EXTRA = "pip install 'tracopt[distributed]'"
+
+#: Environment variable: seconds to try to reach a scheduler (default 10).
+TIMEOUT_ENV = "TRACOPT_CONNECT_TIMEOUT"
+
+
+def connect_timeout(value=None) -> float:
+    """``value``, else ``$TRACOPT_CONNECT_TIMEOUT``, else 10 [s]."""
+    if value is None:
+        text = os.environ.get(TIMEOUT_ENV, "").strip()
+        try:
+            value = float(text) if text else 10.0
+        except ValueError:
+            raise InputError(f"{TIMEOUT_ENV} must be a number of seconds, got {text!r}") from None
+    if not value > 0:
+        raise InputError(f"the scheduler connect timeout must be > 0 s, got {value!r}")
+    return float(value)
 
 
 def _distributed():
@@ -39,7 +57,7 @@ def _distributed():
     return distributed
 
 
-def connect(scheduler, timeout: float = 10.0):
+def connect(scheduler, timeout: float | None = None):
     """(client, opened here) for a ``distributed.Client`` or a scheduler address.
 
     Raises InputError when the address is malformed or cannot be reached in ``timeout``
@@ -48,6 +66,7 @@ def connect(scheduler, timeout: float = 10.0):
     distributed = _distributed()
     if isinstance(scheduler, distributed.Client):
         return scheduler, False
+    timeout = connect_timeout(timeout)
     if not isinstance(scheduler, str) or not scheduler.strip():
         raise InputError(f"scheduler must be a dask.distributed Client or an address such "
                          f"as 'tcp://host:8786', got {scheduler!r}")
@@ -77,11 +96,11 @@ def _plugin_class():
 
 
 def run_on_cluster(scheduler, task, spec, bounds, todo, done, fail, warm=None,
-                   connect_timeout: float = 10.0) -> None:
+                   timeout: float | None = None) -> None:
     """Run the chunks ``todo`` on the cluster; ``done(i, arrays)`` / ``fail(i, text)``
     are called in the client as each chunk finishes (see the module notes)."""
     distributed = _distributed()
-    client, own = connect(scheduler, connect_timeout)
+    client, own = connect(scheduler, timeout)
     tag = sweep_hash({"spec": spec, "chunks": [list(b) for b in bounds]})[:12]
     futures = []
     try:

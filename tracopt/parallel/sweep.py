@@ -77,7 +77,7 @@ def chunk_bounds(total: int, chunk: int, unit: int = 1) -> list:
 
 def run_sweep(task, spec, bounds, *, workers: int = 1, scheduler=None, out=None,
               shape=None, progress: bool | None = None, label: str = "sweep", warm=None,
-              connect_timeout: float = 10.0) -> SweepRun:
+              connect_timeout: float | None = None) -> SweepRun:
     """Run ``task`` over the chunks ``bounds``; see the module notes.
 
     Parameters
@@ -103,8 +103,9 @@ def run_sweep(task, spec, bounds, *, workers: int = 1, scheduler=None, out=None,
     label : str
     warm : callable, optional
         Run once in every worker process when it starts (e.g. loads the kernels).
-    connect_timeout : float [s]
-        How long to try to reach ``scheduler``.
+    connect_timeout : float [s], optional
+        How long to try to reach ``scheduler`` (default ``$TRACOPT_CONNECT_TIMEOUT``,
+        else 10 s).
 
     Returns
     -------
