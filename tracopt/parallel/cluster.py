@@ -105,7 +105,9 @@ def run_on_cluster(scheduler, task, spec, bounds, todo, done, fail, warm=None,
     futures = []
     try:
         if warm is not None:
-            client.register_plugin(_plugin_class()(warm), name=f"tracopt-warm-{tag}")
+            # one plugin per warm function (registering the same name again replaces it)
+            client.register_plugin(_plugin_class()(warm),
+                                   name=f"tracopt-warm-{warm.__module__}.{warm.__qualname__}")
         futures = [client.submit(task, spec, *bounds[i], key=f"{chunk_name(i)}-{tag}",
                                  pure=False) for i in todo]
         killed = _collect(distributed, futures, todo, done, fail)
