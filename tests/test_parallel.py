@@ -80,6 +80,27 @@ def test_importing_tracopt_does_not_import_dask():
     assert out.stdout.strip() == "False"
 
 
+def test_scheduler_without_dask_installed_names_the_extra(monkeypatch, tmp_path):
+    # as where dask.distributed is not installed: the import fails
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    with pytest.raises(InputError, match=r"pip install 'tracopt\[distributed\]'"):
+        tracopt.limit_surface(DRY, [0.1], [30.0], scheduler="tcp://127.0.0.1:8786",
+                              progress=False, out=tmp_path / "o")
+
+
+def test_dask_tests_skip_cleanly_without_dask():
+    # test_dask.py run in a process where dask.distributed cannot be imported
+    code = ("import sys; sys.modules['distributed'] = None; import pytest; "
+            "sys.exit(pytest.main(['-q', '-p', 'no:cacheprovider', '-m', '', "
+            "'--rootdir', %r, %r]))")
+    here = os.path.dirname(os.path.abspath(__file__))
+    out = subprocess.run([sys.executable, "-c", code % (os.path.dirname(here),
+                          os.path.join(here, "test_dask.py"))], capture_output=True,
+                         text=True, cwd=here)
+    assert out.returncode in (0, 5) and "skipped" in out.stdout, out.stdout + out.stderr
+    assert not any(w in out.stdout for w in ("passed", "failed", "error")), out.stdout
+
+
 # -- the chunk store ----------------------------------------------------------------------
 
 def test_store_writes_whole_chunks_and_knows_its_sweep(tmp_path):
