@@ -117,7 +117,7 @@ def test_limit_nominal_has_both_definitions():
     (TINY_SURFACE.replace("width = 0.1", "widht = 0.1"), ["unknown key 'widht' in [surface]"]),
     (TINY_SURFACE + WHEEL, ["[wheel] is not used by kind 'limit-surface'"]),
     ('kind = "limt"\n', [("kind must be one of 'limit', 'limit-surface', 'forces', "
-                          "'sinkage', 'report', 'mpc', 'design', 'fit', got 'limt'")]),
+                          "'sinkage', 'report', 'mpc', 'design', 'fit', 'atlas', got 'limt'")]),
     ('title = "no kind"\n', ["missing key 'kind'"]),
     ('kind = "forces"\n' + WHEEL + SOIL, ["missing section [forces]"]),
     ('kind = "report"\n[output]\nformats = ["png"]\n',
