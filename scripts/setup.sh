@@ -26,5 +26,5 @@ fi
 
 "$PYTHON" -m venv "$VENV"
 "$VENV/bin/python" -m pip install -q --upgrade pip
-"$VENV/bin/python" -m pip install -q -e '.[test]'
+"$VENV/bin/python" -m pip install -q -e '.[test,distributed]'  # distributed: the Dask tests (optional for users)
 echo "setup: tracopt installed in $VENV"

@@ -144,6 +144,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output folder (default: [output] dir of the file)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     _add_max_points(p, "points of the problem (overrides its [limits] max_points)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local worker processes for sweeps (default: [run] workers, else "
+                   "all cores for large sweeps; 1 = serial)")
+    p.add_argument("--scheduler", default=None,
+                   help="run sweeps on this Dask scheduler, e.g. tcp://host:8786 "
+                   "(pip install 'tracopt[distributed]'; docs/scaling.md)")
+    p.add_argument("--chunks", default=None,
+                   help="folder of the sweep's resumable chunks (default: [run] chunks); "
+                   "a rerun computes only the missing ones")
     _add_fit(sub)
     _add_limit(sub)
     p = sub.add_parser("export-mpc", help="write the RTI controller of an mpc problem as a C "
@@ -305,7 +314,8 @@ def _cmd_run(args) -> int:
     from .runner import solve  # matplotlib only when needed
 
     problem = load_problem(args.file, max_points=args.max_points)
-    result = solve(problem, out=args.out)  # an unwritable folder: OutputError
+    result = solve(problem, out=args.out, workers=args.workers, scheduler=args.scheduler,
+                   chunks=args.chunks)  # an unwritable folder: OutputError
     print(json_text(result.summary) if args.json else result.text)
     return 0
 

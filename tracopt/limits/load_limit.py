@@ -53,6 +53,7 @@ References
 
 from __future__ import annotations
 
+import operator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -60,16 +61,20 @@ import numpy as np
 from .. import optim
 from ..common import validation as v
 from ..common.errors import InputError
-from ..common.progress import Progress
+from ..common.version import __version__
 from ..common.work import check_work
 from ..model.soil import Soil
 from ..model.wheel import Wheel
 from ..numeric.engine import evaluate
 from ..numeric.loadbalance import MAX_SINKAGE_RATIO, first_equilibrium
+from ..parallel.failures import SweepError, failed_message
+from ..parallel.pool import resolve_workers
+from ..parallel.sweep import chunk_bounds, run_sweep
 from .certify import confirm_no_traction
 from .result import MAX_RATIO, TractiveLimitError
 from .slip import BRAKING_SPACING, check_interval, slip_grid
 from .slip_loads import Wheels, load_slopes, slip_loads
+from .surface import ATLAS_INPUTS, spec_problems, surface_spec
 
 #: Uniform slips of the grid over an interval (before the refinements near s = 0).
 CRITICAL_SLIPS = 17
@@ -150,7 +155,8 @@ class CriticalLoadGrid:
 
 def critical_load(wheel: Wheel | None = None, soil: Soil | None = None, slip=(0.0, 1.0), *,
                   radius=None, width=None, progress: bool | None = None,
-                  chunk: int = 256, max_points: int | None = None):
+                  chunk: int = 256, max_points: int | None = None,
+                  workers: int | None = None, scheduler=None, out=None):
     """The largest wheel load at which DP >= 0 at the load-balance sinkage for some slip.
 
     Parameters
@@ -166,10 +172,18 @@ def critical_load(wheel: Wheel | None = None, soil: Soil | None = None, slip=(0.
     progress : bool, optional
         Progress bar for grids (default: when stderr is a terminal).
     chunk : int
-        Wheels solved per vectorised batch, >= 1.
+        Wheels solved per vectorised batch (one task of a parallel sweep), >= 1.
     max_points : int, optional
         Work limit for grids: the most wheels (default 10^5,
         :data:`tracopt.common.work.DEFAULT_MAX_POINTS`).
+    workers : int, optional
+        Grids: local worker processes (1: serially in this process); default all local
+        cores (``$TRACOPT_WORKERS`` if set) for grids of at least
+        :data:`PARALLEL_WHEELS` wheels, else 1. The numbers do not depend on it.
+    scheduler : distributed.Client or str, optional
+        Grids: run the chunks on this Dask cluster (docs/scaling.md).
+    out : str or os.PathLike, optional
+        Grids: write each finished chunk into this resumable folder (docs/scaling.md).
 
     Returns
     -------
@@ -230,22 +244,116 @@ def critical_load(wheel: Wheel | None = None, soil: Soil | None = None, slip=(0.
         for y in (float(np.min(wid)), float(np.max(wid))):
             Wheel(float(x), y)  # names a radius or width out of range (or NaN)
     shape = rad.shape
-    r_all, b_all = rad.ravel(), wid.ravel()
-    keys = ("load", "sinkage_ratio", "slip")
-    res = {k: np.full(r_all.size, np.nan) for k in keys}
-    status = np.empty(r_all.size, dtype=object)
-    with Progress(r_all.size, "critical load", enabled=progress) as bar:
-        for start in range(0, r_all.size, chunk):
-            sl = slice(start, min(start + chunk, r_all.size))
-            out = _solve(r_all[sl], b_all[sl], soil.parameter_vector(), lo, hi)
-            for k in keys:
-                res[k][sl] = out[k]
-            status[sl] = out["status"]
-            bar.update(r_all[sl].size)
+    spec = {"kind": "critical-load", "soil": [float(x) for x in soil.parameter_vector()],
+            "radius": [float(x) for x in rad.ravel()], "width": [float(x) for x in wid.ravel()],
+            "slip": [lo, hi], "tracopt": __version__}
+    total = rad.size
+    run = run_sweep(critical_chunk, spec, chunk_bounds(total, chunk),
+                    workers=resolve_workers(workers, total, PARALLEL_WHEELS) if scheduler is None
+                    else 1, scheduler=scheduler, out=out, shape=shape, progress=progress,
+                    label="critical load", warm=_warm)
+    if run.failed:
+        raise SweepError(failed_message("critical load", run.failed, out), run.failed)
+    res = run.assemble()
     hr = res["sinkage_ratio"].reshape(shape)
     return CriticalLoadGrid(res["load"].reshape(shape), hr * rad, hr,
-                            res["slip"].reshape(shape), status.astype(str).reshape(shape),
+                            res["slip"].reshape(shape), res["status"].astype(str).reshape(shape),
                             rad, wid, soil, (lo, hi))
+
+
+#: Grids of at least this many wheels use all local cores by default (``workers=None``).
+PARALLEL_WHEELS = 512
+
+
+def critical_load_atlas(soil: Soil, axes: dict, slip=(0.0, 1.0), *,
+                        progress: bool | None = None, chunk: int = 256,
+                        workers: int | None = None, scheduler=None,
+                        out=None, max_points: int | None = None) -> CriticalLoadGrid:
+    """Critical loads over a grid of any wheel and soil inputs (the axes of
+    :func:`tracopt.limits.surface.limit_atlas`, radius and width among them).
+
+    Returns a :class:`CriticalLoadGrid` of the grid's shape (``radius`` and ``width``
+    broadcast to it; ``soil`` the base soil), NaN with the status where no value was
+    found; ``chunk``, ``workers``, ``scheduler``, ``out`` and ``max_points`` as for
+    :func:`critical_load`.
+
+    Examples
+    --------
+    >>> import tracopt
+    >>> from tracopt.limits.load_limit import critical_load_atlas
+    >>> grid = critical_load_atlas(tracopt.soils.get("lunar"),
+    ...                            {"radius": [0.1], "width": [0.1], "cohesion": [170.0]},
+    ...                            slip=1.0, progress=False)
+    >>> round(float(grid.load[0, 0, 0]), 3)  # the lunar soil's own cohesion
+    213.99
+    """
+    if not isinstance(soil, Soil):
+        raise InputError(f"soil must be a tracopt.Soil, got {type(soil).__name__}")
+    lo, hi = check_interval(slip)
+    bad = [k for k in axes if k not in ATLAS_INPUTS] + [
+        k for k in ("radius", "width") if k not in axes]
+    if bad:
+        raise InputError(f"atlas axes must include radius and width and come from "
+                         f"{', '.join(ATLAS_INPUTS)}; got {list(axes)}")
+    spec = surface_spec(soil, axes, None, (lo, hi), 2, "scan")
+    spec["kind"] = "critical-load-atlas"
+    shape = tuple(len(a) for a in spec["axes"].values())
+    total = int(np.prod(shape))
+    check_work("critical-load", total, max_points,
+               what=f"critical loads of an atlas of {' x '.join(map(str, shape))} points")
+    run = run_sweep(critical_atlas_chunk, spec, chunk_bounds(total, _positive_count("chunk", chunk)),
+                    workers=resolve_workers(workers, total, PARALLEL_WHEELS) if scheduler is None
+                    else 1, scheduler=scheduler, out=out, shape=shape, progress=progress,
+                    label="critical load", warm=_warm)
+    if run.failed:
+        raise SweepError(failed_message("critical load", run.failed, out), run.failed)
+    res = run.assemble()
+    r, b, _ = spec_problems(spec)
+    hr = res["sinkage_ratio"].reshape(shape)
+    return CriticalLoadGrid(res["load"].reshape(shape), hr * r.reshape(shape), hr,
+                            res["slip"].reshape(shape), res["status"].astype(str).reshape(shape),
+                            r.reshape(shape), b.reshape(shape), soil, (lo, hi))
+
+
+def critical_atlas_chunk(spec: dict, start: int, stop: int) -> dict:
+    """The points [start, stop) of a critical-load atlas spec (one task of a sweep)."""
+    if spec.get("tracopt") != __version__:
+        raise InputError(f"this worker runs tracopt {__version__}, the sweep was started "
+                         f"with tracopt {spec.get('tracopt')}: install the same version")
+    r, b, P = (x[start:stop] for x in spec_problems(spec))
+    out = _solve(r, b, P[0] if r.size == 1 else P, *spec["slip"])
+    return {k: np.asarray(out[k], dtype="U16" if k == "status" else float)
+            for k in ("load", "sinkage_ratio", "slip", "status")}
+
+
+def critical_chunk(spec: dict, start: int, stop: int) -> dict:
+    """The wheels [start, stop) of a critical-load grid spec (one task of a sweep)."""
+    if spec.get("tracopt") != __version__:
+        raise InputError(f"this worker runs tracopt {__version__}, the sweep was started "
+                         f"with tracopt {spec.get('tracopt')}: install the same version")
+    r = np.asarray(spec["radius"][start:stop], float)
+    b = np.asarray(spec["width"][start:stop], float)
+    out = _solve(r, b, np.asarray(spec["soil"], float), *spec["slip"])
+    return {k: np.asarray(out[k], dtype="U16" if k == "status" else float)
+            for k in ("load", "sinkage_ratio", "slip", "status")}
+
+
+def _warm() -> None:
+    """Load the compiled kernels of critical loads (once in every worker process)."""
+    from ..model import soils
+
+    _solve(np.array([0.1, 0.2]), np.array([0.1, 0.1]), soils.get("lunar").parameter_vector(),
+           0.0, 1.0)
+
+
+def _positive_count(name, value) -> int:
+    try:
+        k = -1 if isinstance(value, bool) else operator.index(value)
+    except TypeError:
+        k = 0
+    if k < 1:
+        raise InputError(f"{name} must be an integer >= 1, got {value!r}")
+    return k
 
 
 def _message(status, wheel, lo, hi, out) -> str:

@@ -9,6 +9,29 @@ limit, a witness below, a restart from any slip basin found above). "no-limit" a
 "no-traction" of the cheap scan are confirmed on the accurate model. A point that
 fails any step is solved again by the IPOPT multi-start of :func:`tracopt.tractive_limit`,
 and if that fails too it is NaN with its status.
+
+**Neighbour start** (the default, ``start="neighbour"``). The grid is solved as lines
+along its last axis. Every :data:`tracopt.limits.surface_points.STRIDE`-th point of a
+line and its last are solved by the full method above; the others in rounds, each
+point from the two solved points around it (4, then 2, then 1 apart), all lines of a
+chunk in one batch a round: h/r and the worst slip interpolated linearly in the axis
+value (one "optimal" neighbour: its values; two "no-limit" ones: 0.995). Only the coarse
+rows from the cell of (prediction - 0.02) up to h/r = 0.995 are scanned: the bracket
+is the *last* coarse ratio with max_s DP >= 0, so rows below the lowest nonnegative
+evaluated row cannot change it, and it is the full scan's (the same states) whenever
+an evaluated row is nonnegative; the bisections are skipped and the polish starts from
+the prediction. The certificate is the same call
+(:func:`tracopt.limits.certify.settle`), "no-limit" is confirmed alike, and any point
+whose rows hold no nonnegative value, or that fails the certificate, goes to the full
+method (then IPOPT). A point's result depends only on its line, so chunks of whole
+lines give the same numbers however the sweep is cut and wherever it runs.
+
+**Parallel and distributed sweeps** (docs/scaling.md): the lines are cut into chunks
+run by :func:`tracopt.parallel.sweep.run_sweep`, serially, on local worker processes
+(``workers=``, default all local cores for surfaces of at least
+:data:`PARALLEL_POINTS` points) or on a Dask cluster (``scheduler=``), written into a
+resumable folder of npz chunks with ``out=``. The numbers are bitwise those of the
+serial run.
 """
 
 from __future__ import annotations
@@ -16,6 +39,7 @@ from __future__ import annotations
 import io
 import itertools
 import math
+import operator
 import time
 from dataclasses import dataclass, field
 
@@ -24,16 +48,16 @@ import numpy as np
 from ..common import validation as v
 from ..common.errors import InputError
 from ..common.io import atomic_write_bytes, atomic_write_text, csv_text
-from ..common.progress import Progress
+from ..common.version import __version__
 from ..common.work import check_work
-from ..model.contact import SCAN_QUADRATURE
 from ..model.soil import Soil
 from ..model.wheel import Wheel
-from .certify import confirm_no_limit, confirm_no_traction, settle
-from .result import MAX_RATIO, TractiveLimitError
-from .scan import bracket, drawbar_pull, scan
-from .slip import check_interval, slip_grid
-from .tractive import tractive_limit
+from ..parallel.failures import SweepError, failed_message
+from ..parallel.pool import resolve_workers
+from ..parallel.store import sweep_hash
+from ..parallel.sweep import chunk_bounds, run_sweep
+from .slip import check_interval
+from .surface_points import solve_lines, solve_points
 
 #: Soil parameters that can be swept; each becomes an axis of the surface.
 SWEEPABLE = ("friction_angle", "shear_deformation_modulus", "cohesion", "n")
@@ -60,7 +84,8 @@ class LimitSurface:
     width : float [m]
     slip_interval : tuple
     timings : dict
-        Seconds spent per stage.
+        Seconds spent per stage (wall clock, summed over the chunks), and ``cpu``: the
+        CPU seconds of the chunks, summed over the processes that ran them.
     """
 
     axes: dict
@@ -100,33 +125,32 @@ class LimitSurface:
         base = list(Soil.parameter_names)
         header = (["radius [m]", "width [m]"] + base
                   + ["slip_lo", "slip_hi", "sinkage_ratio", "worst_slip", "status"])
-        rows = ([params["radius"], self.width,
+        rows = ([params["radius"], params.get("width", self.width),
                  *[params.get(k, getattr(self.soil, k)) for k in base], *self.slip_interval,
                  hr, s, st] for params, hr, s, st in self.points())
         atomic_write_text(path, csv_text(header, rows))
 
 
-def _grid_problems(soil: Soil, radius, width, sweeps: dict):
-    axes = {"radius": np.asarray(radius, float)}
-    axes.update({k: np.asarray(val, float) for k, val in sweeps.items()})
-    mesh = np.meshgrid(*axes.values(), indexing="ij")
-    shape = mesh[0].shape
-    flat = {k: m.ravel() for k, m in zip(axes, mesh)}
-    n = mesh[0].size
-    base = soil.parameter_vector()
-    P = np.tile(np.asarray(base, float), (n, 1))
-    for k, vals in flat.items():
-        if k == "radius":
-            continue
-        col = Soil.parameter_names.index(k)
-        P[:, col] = np.radians(vals) if k == "friction_angle" else vals
-    return axes, shape, flat["radius"], np.full(n, float(width)), P
+#: Surfaces of at least this many points use all local cores by default (``workers=None``):
+#: below, starting the worker processes (2-7 s on a loaded 2-core machine, once per
+#: process) costs about what they save.
+PARALLEL_POINTS = 20000
+
+#: Largest chunk (points) of a sweep; chunks are whole lines of the last axis, and a
+#: sweep on W workers is cut into at least 2 W chunks where the lines allow it. Larger
+#: chunks cost less per point (every round of the neighbour start is one batch, whose
+#: kernel calls have a fixed cost of ~0.2 ms each); more chunks balance the workers.
+CHUNK_POINTS = 16000
+
+#: Ways to start a point: from its solved neighbour (default) or from the full scan.
+STARTS = ("neighbour", "scan")
 
 
 def limit_surface(soil: Soil, radius, friction_angle=None, shear_deformation_modulus=None,
                   width: float = 0.1, slip=(0.0, 1.0), *, cohesion=None, n=None,
-                  progress: bool | None = None, chunk: int = 1000,
-                  scan_slips: int = 9, max_points: int | None = None) -> LimitSurface:
+                  progress: bool | None = None, chunk: int | None = None,
+                  scan_slips: int = 9, max_points: int | None = None, start: str = "neighbour",
+                  workers: int | None = None, scheduler=None, out=None) -> LimitSurface:
     """Tractive limit over a grid of radius and soil parameters.
 
     Parameters
@@ -145,20 +169,44 @@ def limit_surface(soil: Soil, radius, friction_angle=None, shear_deformation_mod
         Further axes (after the first three, in this order).
     progress : bool, optional
         Show a progress bar (default: when stderr is a terminal).
-    chunk : int
-        Points solved per vectorised batch, >= 1.
+    chunk : int, optional
+        Points a chunk (a task, and a vectorised batch), rounded to whole lines of the
+        last axis; default up to :data:`CHUNK_POINTS`, at least 2 chunks a worker.
     scan_slips : int
         Slips of the bracketing scan, >= 2.
     max_points : int, optional
         Work limit: the most grid points (default 10^5, :mod:`tracopt.common.work`);
         a larger grid raises ``WorkLimitError`` before anything is allocated.
+    start : {"neighbour", "scan"}
+        Start each point from its solved neighbour on its line (default) or from the
+        full coarse scan and bisection (module notes); both are certified alike.
+    workers : int, optional
+        Local worker processes; 1 is the serial path in this process; default all local
+        cores (``$TRACOPT_WORKERS`` if set) for surfaces of at least
+        :data:`PARALLEL_POINTS` points, else 1.
+    scheduler : distributed.Client or str, optional
+        Run the chunks on this Dask cluster (a client or an address
+        ``tcp://host:8786``) instead of locally (``pip install 'tracopt[distributed]'``).
+    out : str or os.PathLike, optional
+        Write each finished chunk into this folder (docs/scaling.md); a folder that
+        holds part of the same sweep is resumed: only the missing chunks are computed.
 
     Returns
     -------
     LimitSurface
         ``sinkage_ratio`` of shape (len(radius), len(friction_angle), len(K), ...) for
         the axes given. Every point is certified as a single limit is
-        (:func:`tracopt.limits.certify.certify`), or NaN with its status.
+        (:func:`tracopt.limits.certify.certify`), or NaN with its status. The numbers do
+        not depend on ``chunk``, ``workers``, ``scheduler`` or ``out``.
+
+    Raises
+    ------
+    InputError
+        A bad value; an output folder that cannot be written or holds another sweep; a
+        scheduler that cannot be reached.
+    tracopt.parallel.failures.SweepError
+        Chunks failed for good (their names in ``.failed``; the others are kept in
+        ``out``).
 
     Examples
     --------
@@ -171,7 +219,11 @@ def limit_surface(soil: Soil, radius, friction_angle=None, shear_deformation_mod
     if not isinstance(soil, Soil):
         raise InputError(f"soil must be a tracopt.Soil, got {type(soil).__name__}")
     lo, hi = check_interval(slip)
-    chunk, scan_slips = v.count("chunk", chunk), v.count("scan_slips", scan_slips, 2)
+    if start not in STARTS:
+        raise InputError(f"start must be one of {', '.join(STARTS)}, got {start!r}")
+    scan_slips = v.count("scan_slips", scan_slips, 2)
+    if chunk is not None:
+        chunk = v.count("chunk", chunk)
     given = {"radius": radius, "friction_angle": friction_angle,
              "shear_deformation_modulus": shear_deformation_modulus, "cohesion": cohesion,
              "n": n}
@@ -194,89 +246,191 @@ def limit_surface(soil: Soil, radius, friction_angle=None, shear_deformation_mod
         for x in arr:  # every value must make a valid soil
             soil.replace(**{name: float(x)})
         sweeps[name] = arr
-    axes, shape, r_all, b_all, P_all = _grid_problems(soil, rad, width, sweeps)
-    total = r_all.size
-    hr_out = np.full(total, np.nan)
-    s_out = np.full(total, np.nan)
-    st_out = np.empty(total, dtype=object)
-    timings = {"scan": 0.0, "settle": 0.0, "status": 0.0, "fallback": 0.0}
-    fallbacks = 0
-    with Progress(total, "limit surface", enabled=progress) as bar:
-        for start in range(0, total, chunk):
-            sl = slice(start, min(start + chunk, total))
-            r, b, P = r_all[sl], b_all[sl], P_all[sl]
-            hr, s, st, t = _solve_chunk(r, b, P, lo, hi, scan_slips)
-            for key, val in t.items():
-                timings[key] += val
-            for k in np.flatnonzero(st == "retry"):  # IPOPT multi-start for the rest
-                fallbacks += 1
-                t4 = time.perf_counter()
-                try:
-                    res = tractive_limit(Wheel(float(r[k]), float(b[k])),
-                                         _soil_from_row(soil, P[k]), (lo, hi) if lo != hi else lo)
-                    hr[k], s[k], st[k] = res.sinkage_ratio, res.slip, res.status
-                except TractiveLimitError as exc:
-                    st[k] = exc.status
-                timings["fallback"] += time.perf_counter() - t4
-            hr_out[sl], s_out[sl], st_out[sl] = hr, s, st
-            bar.update(r.size)
-    return LimitSurface(axes, hr_out.reshape(shape), s_out.reshape(shape),
-                        np.asarray(st_out, dtype=str).reshape(shape), soil, float(width),
-                        (lo, hi), timings, fallbacks)
+    axes = {"radius": rad, **sweeps}
+    return _limit_sweep(soil, axes, float(width), (lo, hi), scan_slips, start, chunk, workers,
+                        scheduler, out, progress)
 
 
-#: Sinkage ratios of the coarse scan of surfaces, refined by bisection.
-COARSE_RATIOS = np.array([0.002, 0.02, 0.06, 0.12, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9,
-                          0.96, MAX_RATIO])
-BISECTIONS = 3
+#: What :func:`limit_atlas` can sweep: the wheel's radius and width [m] and every soil
+#: parameter (:attr:`tracopt.Soil.parameter_names`; the friction angle in degrees).
+ATLAS_INPUTS = ("radius", "width") + Soil.parameter_names
 
 
-def _solve_chunk(r, b, P, lo, hi, scan_slips):
-    """Vectorised limits of a batch: scan, bisection, polish and certificate, statuses.
+def limit_atlas(soil: Soil, axes: dict, slip=(0.0, 1.0), *, progress: bool | None = None,
+                chunk: int | None = None, scan_slips: int = 9, start: str = "neighbour",
+                workers: int | None = None, scheduler=None, out=None,
+                max_points: int | None = None) -> LimitSurface:
+    """Tractive limit over a grid of any wheel and soil inputs (an atlas).
 
-    Returns (h/r, worst slip, status, timings); status "retry" marks the points to be
-    solved again by the IPOPT multi-start.
+    Parameters
+    ----------
+    soil : Soil
+        Base soil: the parameters that are not axes.
+    axes : dict of str -> array_like
+        The axes in order (the last is solved as lines, see the module notes), from
+        :data:`ATLAS_INPUTS`; ``radius`` and ``width`` [m] must be given (one value is
+        an axis of length 1).
+    slip, progress, chunk, scan_slips, start, workers, scheduler, out, max_points
+        As for :func:`limit_surface`.
+
+    Returns
+    -------
+    LimitSurface
+        With ``axes`` in the given order (``width`` among them; ``.width`` is its first
+        value).
+
+    Examples
+    --------
+    >>> import tracopt
+    >>> atlas = limit_atlas(tracopt.soils.get("dry-sand"),
+    ...                     {"radius": [0.1], "width": [0.1, 0.2], "k_phi": [1e6, 2e6]},
+    ...                     progress=False)
+    >>> atlas.shape, atlas.status.ravel().tolist().count("optimal")
+    ((1, 2, 2), 4)
     """
-    t0 = time.perf_counter()
-    slips = slip_grid(lo, hi, scan_slips)
-    grid = scan(r, b, P, COARSE_RATIOS, slips, SCAN_QUADRATURE)
-    m, status = bracket(grid, COARSE_RATIOS)
-    st = status.astype(object)
-    hr = np.full(r.size, np.nan)
-    s = np.full(r.size, np.nan)
-    idx = np.flatnonzero(status == "ok")
-    t = {"scan": 0.0, "settle": 0.0, "status": 0.0}
-    t1 = t0
-    if idx.size:
-        mi = m[idx]
-        a_lo, a_hi = COARSE_RATIOS[mi], COARSE_RATIOS[mi + 1]
-        s0 = slips[np.argmax(grid[idx, mi, :], axis=1)]
-        ri, bi, Pi = r[idx], b[idx], P[idx]
-        for _ in range(BISECTIONS):  # narrow the bracket of max_s DP >= 0
-            mid = 0.5 * (a_lo + a_hi)
-            vals = (
-                drawbar_pull(mid[:, None], slips[None, :], ri[:, None], bi[:, None],
-                             Pi[:, None, :], SCAN_QUADRATURE))
-            pos = vals.max(axis=1) >= 0
-            s0 = np.where(pos, slips[np.argmax(vals, axis=1)], s0)
-            a_lo, a_hi = np.where(pos, mid, a_lo), np.where(pos, a_hi, mid)
-        t1 = time.perf_counter()
-        # the coarse scan may misplace the sign change slightly: allow the next cell
-        upper = np.minimum(a_hi + (a_hi - a_lo), MAX_RATIO)
-        hr_p, s_p, good, _ = settle(a_lo, s0, lo, hi, ri, bi, Pi, np.zeros_like(a_lo), upper)
-        hr[idx[good]], s[idx[good]], st[idx[good]] = hr_p[good], s_p[good], "optimal"
-        st[idx[~good]] = "retry"
-    t2 = time.perf_counter()
-    # "no-limit" and "no-traction" of the coarse scan, confirmed on the accurate model
-    for name, confirm in (("no-limit", confirm_no_limit), ("no-traction", confirm_no_traction)):
-        k = np.flatnonzero(status == name)
-        if k.size:
-            yes = confirm(lo, hi, r[k], b[k], P[k])[0]
-            st[k] = np.where(yes, name, "retry")
-    t3 = time.perf_counter()
-    t = {"scan": t1 - t0, "settle": t2 - t1, "status": t3 - t2}
-    return hr, s, st, t
+    if not isinstance(soil, Soil):
+        raise InputError(f"soil must be a tracopt.Soil, got {type(soil).__name__}")
+    if not isinstance(axes, dict):
+        raise InputError(f"axes must be a dict of input name -> values, got {axes!r}")
+    lo, hi = check_interval(slip)
+    if start not in STARTS:
+        raise InputError(f"start must be one of {', '.join(STARTS)}, got {start!r}")
+    for name in axes:
+        if name not in ATLAS_INPUTS:
+            raise InputError(f"atlas axis {name!r} is not an input; allowed: "
+                             f"{', '.join(ATLAS_INPUTS)}")
+    for name in ("radius", "width"):
+        if name not in axes:
+            raise InputError(f"an atlas needs a {name} axis (one value is an axis of length 1)")
+    arrays = {}
+    for name, vals in axes.items():
+        arr = np.atleast_1d(v.real_array(f"atlas axis {name}", vals))
+        if arr.ndim != 1 or arr.size == 0 or np.isnan(arr).any():
+            raise InputError(f"atlas axis {name} must be a non-empty list of numbers (no "
+                             f"NaN), got {vals!r}")
+        arrays[name] = arr
+    sizes = [a.size for a in arrays.values()]
+    check_work("surface", math.prod(sizes), max_points,
+               what=f"a limit atlas of {' x '.join(map(str, sizes))} points")
+    checked = {}
+    for name, arr in arrays.items():
+        for x in arr:
+            if name in ("radius", "width"):
+                v.positive(name, x, " m")
+            else:
+                soil.replace(**{name: float(x)})
+        checked[name] = arr
+    Wheel(float(checked["radius"].min()), float(checked["width"].min()))
+    return _limit_sweep(soil, checked, None, (lo, hi), _count("scan_slips", scan_slips, 2),
+                        start, chunk, workers, scheduler, out, progress)
 
 
-def _soil_from_row(soil: Soil, row) -> Soil:
-    return Soil.from_vector(row, name=soil.name)
+def _limit_sweep(soil, axes, width, slip, scan_slips, start, chunk, workers, scheduler, out,
+                 progress) -> LimitSurface:
+    """Run the sweep of a surface or an atlas (axes checked) and assemble it."""
+    lo, hi = slip
+    spec = surface_spec(soil, axes, width, slip, scan_slips, start)
+    shape = tuple(len(a) for a in spec["axes"].values())
+    total, line = int(np.prod(shape)), shape[-1]
+    local = resolve_workers(workers, total, PARALLEL_POINTS) if scheduler is None else 1
+    if chunk is None:
+        target = min(CHUNK_POINTS, -(-total // (2 * local))) if local > 1 else CHUNK_POINTS
+        chunk = max(target, line)
+    else:
+        chunk = _count("chunk", chunk, 1)
+    bounds = chunk_bounds(total, chunk, line)
+    run = run_sweep(surface_chunk, spec, bounds, workers=local, scheduler=scheduler,
+                    out=out, shape=shape, progress=progress, label="limit surface",
+                    warm=warm_kernels)
+    if run.failed:
+        raise SweepError(failed_message("limit surface", run.failed, out), run.failed)
+    res = run.assemble()
+    timings = {k[2:]: float(res[k].sum()) for k in res if k.startswith("t_")}
+    b = width if width is not None else float(spec["axes"]["width"][0])
+    return LimitSurface(dict(spec_axes(spec)), res["sinkage_ratio"].reshape(shape),
+                        res["slip"].reshape(shape), res["status"].astype(str).reshape(shape),
+                        soil, b, (lo, hi), timings, int(res["fallback"].sum()))
+
+
+def surface_spec(soil: Soil, axes: dict, width, slip, scan_slips: int, start: str) -> dict:
+    """The inputs of a surface or an atlas as a small JSON-ready dict (what a worker
+    rebuilds the points from, and what identifies the sweep in an output folder);
+    ``width`` None when it is an axis."""
+    return {"kind": "limit-surface", "soil": [float(x) for x in soil.parameter_vector()],
+            "soil_name": soil.name,
+            "axes": {k: [float(x) for x in vals] for k, vals in axes.items()},
+            "width": None if width is None else float(width),
+            "slip": [float(slip[0]), float(slip[1])], "scan_slips": int(scan_slips),
+            "start": start, "tracopt": __version__}
+
+
+def spec_axes(spec: dict):
+    """(name, ndarray) of the axes of a surface spec, in order."""
+    return [(k, np.asarray(vals, float)) for k, vals in spec["axes"].items()]
+
+
+def spec_problems(spec: dict):
+    """Radius, width and soil rows (N, 8) of every point of a surface spec, C order."""
+    axes = spec_axes(spec)
+    mesh = dict(zip((k for k, _ in axes),
+                    (m.ravel() for m in np.meshgrid(*(a for _, a in axes), indexing="ij"))))
+    n = int(np.prod([a.size for _, a in axes]))
+    P = np.tile(np.asarray(spec["soil"], float), (n, 1))
+    for k, m in mesh.items():
+        if k not in ("radius", "width"):
+            P[:, Soil.parameter_names.index(k)] = np.radians(m) if k == "friction_angle" else m
+    b = mesh["width"] if "width" in mesh else np.full(n, spec["width"])
+    return mesh["radius"], b, P
+
+
+_PROBLEMS: dict = {}
+
+
+def surface_chunk(spec: dict, start: int, stop: int) -> dict:
+    """The points [start, stop) of a surface spec (one task of a sweep; whole lines).
+
+    Returns per-point arrays: sinkage_ratio, slip, status, fallback (IPOPT used) and the
+    seconds of each stage spread over the chunk's points (``t_scan``, ...).
+    """
+    if spec.get("tracopt") != __version__:
+        raise InputError(f"this worker runs tracopt {__version__}, the sweep was started "
+                         f"with tracopt {spec.get('tracopt')}: install the same version")
+    key = sweep_hash(spec)
+    if key not in _PROBLEMS:  # rebuilt once per process and sweep
+        _PROBLEMS.clear()
+        _PROBLEMS[key] = spec_problems(spec)
+    R, B, P = (x[start:stop] for x in _PROBLEMS[key])
+    lo, hi = spec["slip"]
+    soil = Soil.from_vector(spec["soil"], name=spec["soil_name"])
+    t = dict.fromkeys(("scan", "settle", "status", "fallback"), 0.0)
+    cpu = time.process_time()
+    axis = spec["axes"][list(spec["axes"])[-1]]
+    if spec["start"] == "neighbour" and len(axis) > 2:
+        hr, s, st, ipopt = solve_lines(R, B, P, axis, lo, hi, spec["scan_slips"], soil, t)
+    else:
+        hr, s, st, ipopt = solve_points(R, B, P, lo, hi, spec["scan_slips"], soil, t)
+    m = stop - start
+    out = {"sinkage_ratio": hr, "slip": s, "status": np.asarray(st, dtype="U16"),
+           "fallback": ipopt}
+    t["cpu"] = time.process_time() - cpu  # this chunk's CPU time (of its process)
+    out.update({f"t_{k}": np.full(m, val / m) for k, val in t.items()})
+    return out
+
+
+def warm_kernels() -> None:
+    """Load the compiled kernels of surfaces (run once in every worker process)."""
+    from ..model import soils
+
+    limit_surface(soils.get("dry-sand"), [0.1, 0.2], [25.0], [0.01], progress=False,
+                  workers=1)
+
+
+def _count(name: str, value, lo: int) -> int:
+    """An integer >= lo, else an InputError naming ``name``."""
+    try:
+        k = -1 if isinstance(value, bool) else operator.index(value)
+    except TypeError:
+        k = lo - 1
+    if k < lo:
+        raise InputError(f"{name} must be an integer >= {lo}, got {value!r}")
+    return k

@@ -10,14 +10,21 @@ import numpy as np
 from ..common import validation as v
 from ..common.errors import InputError
 from ..common.work import check_work
+from ..model.contact import DEFAULT_QUADRATURE, Layout, Mode
 from ..model.soil import Soil
 from ..model.wheel import Wheel
+from ..parallel.pool import resolve_workers, thread_map
+from . import engine
 from .engine import evaluate
 
 #: The smallest sinkage ratio h/r evaluated: below it the model loses its accuracy
 #: (measured against tests/reference.py: ~3e-8 relative at h/r = 1e-6 for r = 0.01 m,
 #: 1e-5 at 1e-9, NaN below 3e-17), so smaller sinkages are refused.
 MIN_SINKAGE_RATIO = 1e-6
+#: Batches of at least this many states are split over threads by default
+#: (``workers=None``): ~90 % of a large batch is spent in the compiled kernel, which
+#: releases the GIL, and threads copy no arrays (docs/scaling.md).
+PARALLEL_STATES = 1 << 18
 
 
 @dataclass(frozen=True)
@@ -80,8 +87,32 @@ def check_sinkage(sinkage, radius: float) -> np.ndarray:
     return h
 
 
+def prepare_kernels(kinds, braking: bool) -> None:
+    """Create, in this thread, every compiled kernel that ``kinds`` ((kind, quadrature)
+    pairs of :func:`tracopt.numeric.engine.evaluate`) need at driving slips, and at
+    braking slips if ``braking``: threads then only call kernels, never build them
+    (building CasADi expressions from two threads at once is not safe)."""
+    modes = [Mode.DRIVING]
+    if braking:
+        modes += [Mode.for_layout(lay) for lay in Layout]
+        kinds = [("layout", None)] + list(kinds)
+    for kind, quadrature in kinds:
+        for mode in ([Mode.BRAKING] if kind == "layout" else modes):
+            if engine._kernel(kind, mode, quadrature) is None:  # no SIMD: CasADi maps
+                for k in range(engine.CHUNK.bit_length()):
+                    engine._mapped(kind, mode, quadrature, 1 << k)
+
+
+def split_states(total: int, workers: int) -> list:
+    """Slices of ``total`` states for ``workers`` threads: whole SIMD chunks, about four
+    a thread (the kernels compute every state independently of the others)."""
+    step = -(-total // (4 * workers))
+    step = -(-step // engine.SIMD_CHUNK) * engine.SIMD_CHUNK
+    return [slice(a, min(a + step, total)) for a in range(0, total, step)]
+
+
 def wheel_forces(wheel: Wheel, soil: Soil, sinkage, slip, *,
-                 max_points: int | None = None) -> ForceResult:
+                 max_points: int | None = None, workers: int | None = None) -> ForceResult:
     """Steady-state drawbar pull, vertical force and torque at given sinkage and slip.
 
     Parameters
@@ -96,6 +127,10 @@ def wheel_forces(wheel: Wheel, soil: Soil, sinkage, slip, *,
     max_points : int, optional
         Work limit: the most states evaluated in one call (default 10^7, see
         :mod:`tracopt.common.work`); a larger request raises ``WorkLimitError``.
+    workers : int, optional
+        Threads for large batches (1: this thread only); default all local cores
+        (``$TRACOPT_WORKERS`` if set) from :data:`PARALLEL_STATES` states on. The
+        numbers are bitwise the same.
 
     Returns
     -------
@@ -139,8 +174,17 @@ def wheel_forces(wheel: Wheel, soil: Soil, sinkage, slip, *,
     check_work("forces", math.prod(shape), max_points,
                what=f"wheel_forces over a grid of shape {shape}")
     h, s = np.broadcast_arrays(h, s)
-    dp, fz, t, tf, tm = evaluate("forces", h, s, wheel.radius, wheel.width,
-                                 soil.parameter_vector())
+    args = (wheel.radius, wheel.width, soil.parameter_vector())
+    threads = resolve_workers(workers, h.size, PARALLEL_STATES)
+    if threads > 1 and h.size >= 2 * engine.SIMD_CHUNK:
+        hf, sf = h.ravel(), s.ravel()
+        prepare_kernels([("forces", DEFAULT_QUADRATURE)], bool((sf < 0).any()))
+        parts = thread_map(lambda sl: evaluate("forces", hf[sl], sf[sl], *args),
+                           split_states(h.size, threads), threads)
+        dp, fz, t, tf, tm = (np.concatenate([p[k] for p in parts]).reshape(h.shape)
+                             for k in range(5))
+    else:
+        dp, fz, t, tf, tm = evaluate("forces", h, s, *args)
     tf = np.where(np.isnan(s), np.nan, tf)  # theta_f needs only h: NaN in every output
     return ForceResult(h.copy(), s.copy(), dp, fz, t, tf, tm)
 
