@@ -40,6 +40,19 @@ friction_angle = { start = 25.0, stop = 40.0, num = 12 }
 [output]
 formats = ["npz", "csv", "png"]
 """
+#: A surface on two local worker processes (issue 16): 24,000 points, ~10 s.
+SURFACE_PARALLEL = """kind = "limit-surface"
+[soil]
+name = "dry-sand"
+[surface]
+radius = { start = 0.05, stop = 1.0, num = 40 }
+friction_angle = { start = 20.0, stop = 45.0, num = 30 }
+shear_deformation_modulus = { start = 0.005, stop = 0.05, num = 20 }
+[run]
+workers = 2
+[output]
+formats = ["npz", "csv", "png"]
+"""
 
 
 def _restore_sigint():  # a runner that ignores SIGINT (a background job) passes it on
@@ -79,9 +92,9 @@ def _command(case: str, out: Path, tmp: Path) -> list[str]:
     exe = [sys.executable, "-m", "tracopt"]
     if case == "report":
         return exe + ["report", "--out", str(out)]
-    if case == "run":
+    if case in ("run", "run-parallel"):
         path = tmp / "surface.toml"
-        path.write_text(SURFACE)
+        path.write_text(SURFACE if case == "run" else SURFACE_PARALLEL)
         return exe + ["run", str(path), "--out", str(out)]
     return exe + ["fit", str(PROBLEMS / "data" / "rig-synthetic.csv"), "--radius", "0.1",
                   "--width", "0.1", "--fit", "friction_angle,shear_deformation_modulus",
@@ -152,6 +165,16 @@ pytestmark = pytest.mark.skipif(not Path("/proc/self/status").exists(),
 ])
 def test_signal_at_a_random_moment(tmp_path, case, sig, delay):
     _interrupt_once(tmp_path, case, sig, random.uniform(*delay))
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_during_a_parallel_sweep(tmp_path, sig):
+    # the main process waits on its worker processes: the signal stops the sweep, the
+    # workers with it (an AttributeError while discarding the pool hid it before)
+    t0 = time.perf_counter()
+    code, stderr = _interrupt_once(tmp_path, "run-parallel", sig, random.uniform(1.5, 3.0))
+    assert code == 128 + sig, stderr
+    assert time.perf_counter() - t0 < 60
 
 
 @pytest.mark.slow

@@ -137,8 +137,9 @@ def discard_pool(pool) -> None:
         for key, p in list(_POOLS.items()):
             if p is pool:
                 del _POOLS[key]
-    pool.shutdown(wait=False, cancel_futures=True)
-    for proc in list(getattr(pool, "_processes", {}).values()):  # stop running tasks too
+    procs = list((getattr(pool, "_processes", None) or {}).values())  # before shutdown
+    pool.shutdown(wait=False, cancel_futures=True)  # (which may set _processes to None)
+    for proc in procs:  # stop running tasks too
         if proc.is_alive():
             proc.terminate()
 
