@@ -65,7 +65,7 @@ def test_bad_scheduler_address_is_one_input_error(tmp_path):
         run_sweep(squares, {"scale": 1.0}, chunk_bounds(4, 2), scheduler="tcp://127.0.0.1:1",
                   connect_timeout=1.0)
     assert time.perf_counter() - t < 20  # the timeout, not Dask's default 30 s
-    with pytest.raises(InputError, match="cannot reach the Dask scheduler 'nonsense'"):
+    with pytest.raises(InputError, match="scheduler address 'nonsense' is malformed"):
         tracopt.limit_surface(DRY, [0.1], [30.0], scheduler="nonsense", progress=False)
     with pytest.raises(InputError, match="scheduler must be"):
         tracopt.limit_surface(DRY, [0.1], [30.0], scheduler=42, progress=False)
@@ -158,3 +158,23 @@ def test_resume_after_interrupt_on_the_cluster_computes_only_the_missing(tmp_pat
     finally:
         c.close()
         lc.close()
+
+
+def test_malformed_address_on_the_command_line_is_one_line_and_quick(tmp_path):
+    # before: the error line, then a Client's clean-up traceback after a 20 s wait at exit
+    import subprocess
+    import sys
+
+    path = tmp_path / "s.toml"
+    path.write_text('kind = "limit-surface"\n[soil]\nname = "lunar"\n[surface]\n'
+                    'radius = [0.1, 0.2]\nfriction_angle = [30.0]\n')
+    t = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "tracopt", "run", str(path), "--scheduler",
+                           "bogus", "--out", str(tmp_path / "o")], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.splitlines() == [
+        f"tracopt: error: {path}: scheduler address 'bogus' is malformed (missing port "
+        f"number in address 'bogus'); expected an address such as 'tcp://host:8786'"]
+    assert time.perf_counter() - t < 15
+    assert not (tmp_path / "o").exists()

@@ -70,6 +70,17 @@ def connect(scheduler, timeout: float | None = None):
     if not isinstance(scheduler, str) or not scheduler.strip():
         raise InputError(f"scheduler must be a dask.distributed Client or an address such "
                          f"as 'tcp://host:8786', got {scheduler!r}")
+    try:  # a malformed address fails here, before a Client exists (whose clean-up at
+        # exit would wait for its own time-out and print a traceback)
+        from distributed.comm import parse_address
+        from distributed.comm.addressing import parse_host_port
+
+        scheme, location = parse_address(scheduler.strip())
+        if scheme in ("tcp", "tls"):
+            parse_host_port(location)
+    except ValueError as exc:
+        raise InputError(f"scheduler address {scheduler!r} is malformed ({exc}); expected "
+                         f"an address such as 'tcp://host:8786'") from None
     try:
         client = distributed.Client(scheduler, timeout=timeout, set_as_default=False)
     except (OSError, ValueError, TimeoutError) as exc:
