@@ -33,6 +33,9 @@ from ..model.soil import SOIL_PARAMETERS
 from . import simd as _simd
 from .compile import compiled
 
+#: Soil parameters of the paper's model (SOIL_PARAMETERS without the n(s) slopes).
+N_PAPER_PARAMETERS = 8
+
 #: States per call of a mapped function.
 CHUNK = 512
 
@@ -131,7 +134,9 @@ def evaluate(kind: str, sinkage, slip, radius, width, soil,
     sinkage, slip, radius, width : array_like
         Broadcast together (and with ``soil``).
     soil : array_like, shape (..., len(SOIL_PARAMETERS))
-        Soil parameters in :data:`tracopt.model.soil.SOIL_PARAMETERS` order (phi in rad).
+        Soil parameters in :data:`tracopt.model.soil.SOIL_PARAMETERS` order (phi in rad);
+        rows of the paper's 8 parameters (no n_slip_driving, n_slip_braking) are taken
+        with zero slopes. Any other length is a ValueError (never read past).
 
     Returns
     -------
@@ -139,6 +144,14 @@ def evaluate(kind: str, sinkage, slip, radius, width, soil,
         One array per output, of the broadcast shape. No input is validated here.
     """
     soil = np.asarray(soil, dtype=float)
+    n_soil = len(SOIL_PARAMETERS)
+    if soil.ndim == 0 or soil.shape[-1] not in (n_soil, N_PAPER_PARAMETERS):
+        # the kernels read exactly n_soil parameters: a shorter row would be read past
+        raise ValueError(f"soil rows must have {n_soil} parameters (SOIL_PARAMETERS) or "
+                         f"the paper's {N_PAPER_PARAMETERS}, got shape {soil.shape}")
+    if soil.shape[-1] == N_PAPER_PARAMETERS:  # no slip-dependent exponent: n(s) = n
+        soil = np.concatenate([soil, np.zeros(soil.shape[:-1] + (n_soil - soil.shape[-1],))],
+                              axis=-1)
     shape = np.broadcast_shapes(np.shape(sinkage), np.shape(slip), np.shape(radius),
                                 np.shape(width), soil.shape[:-1])
     # inputs that are one value for every state stay scalars for the SIMD kernels
