@@ -114,7 +114,7 @@ def test_cli_run_options_are_one_line_errors(tmp_path, capsys):
     assert main(["run", str(path), "--scheduler", "nonsense", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1
-    assert "cannot reach the Dask scheduler" in err[0] or "tracopt[distributed]" in err[0]
+    assert "scheduler address 'nonsense' is malformed" in err[0] or "tracopt[distributed]" in err[0]
     (tmp_path / "file").write_text("x")
     assert main(["run", str(path), "--chunks", str(tmp_path / "file" / "c"), "--workers", "1",
                  "--out", str(tmp_path / "o")]) == 2

@@ -69,7 +69,7 @@ from ..numeric.engine import evaluate
 from ..numeric.loadbalance import MAX_SINKAGE_RATIO, first_equilibrium
 from ..parallel.failures import SweepError, failed_message
 from ..parallel.pool import resolve_workers
-from ..parallel.sweep import chunk_bounds, run_sweep
+from ..parallel.sweep import check_version, chunk_bounds, run_sweep
 from .certify import confirm_no_traction
 from .result import MAX_RATIO, TractiveLimitError
 from .slip import BRAKING_SPACING, check_interval, slip_grid
@@ -317,23 +317,23 @@ def critical_load_atlas(soil: Soil, axes: dict, slip=(0.0, 1.0), *,
 
 def critical_atlas_chunk(spec: dict, start: int, stop: int) -> dict:
     """The points [start, stop) of a critical-load atlas spec (one task of a sweep)."""
-    if spec.get("tracopt") != __version__:
-        raise InputError(f"this worker runs tracopt {__version__}, the sweep was started "
-                         f"with tracopt {spec.get('tracopt')}: install the same version")
+    check_version(spec)
     r, b, P = (x[start:stop] for x in spec_problems(spec))
     out = _solve(r, b, P[0] if r.size == 1 else P, *spec["slip"])
-    return {k: np.asarray(out[k], dtype="U16" if k == "status" else float)
-            for k in ("load", "sinkage_ratio", "slip", "status")}
+    return _chunk_arrays(out)
 
 
 def critical_chunk(spec: dict, start: int, stop: int) -> dict:
     """The wheels [start, stop) of a critical-load grid spec (one task of a sweep)."""
-    if spec.get("tracopt") != __version__:
-        raise InputError(f"this worker runs tracopt {__version__}, the sweep was started "
-                         f"with tracopt {spec.get('tracopt')}: install the same version")
+    check_version(spec)
     r = np.asarray(spec["radius"][start:stop], float)
     b = np.asarray(spec["width"][start:stop], float)
     out = _solve(r, b, np.asarray(spec["soil"], float), *spec["slip"])
+    return _chunk_arrays(out)
+
+
+def _chunk_arrays(out: dict) -> dict:
+    """The arrays a critical-load chunk returns (statuses as fixed-width strings)."""
     return {k: np.asarray(out[k], dtype="U16" if k == "status" else float)
             for k in ("load", "sinkage_ratio", "slip", "status")}
 

@@ -55,7 +55,7 @@ from ..model.wheel import Wheel
 from ..parallel.failures import SweepError, failed_message
 from ..parallel.pool import resolve_workers
 from ..parallel.store import sweep_hash
-from ..parallel.sweep import chunk_bounds, run_sweep
+from ..parallel.sweep import check_version, chunk_bounds, run_sweep
 from .slip import check_interval
 from .surface_points import solve_lines, solve_points
 
@@ -392,9 +392,7 @@ def surface_chunk(spec: dict, start: int, stop: int) -> dict:
     Returns per-point arrays: sinkage_ratio, slip, status, fallback (IPOPT used) and the
     seconds of each stage spread over the chunk's points (``t_scan``, ...).
     """
-    if spec.get("tracopt") != __version__:
-        raise InputError(f"this worker runs tracopt {__version__}, the sweep was started "
-                         f"with tracopt {spec.get('tracopt')}: install the same version")
+    check_version(spec)
     key = sweep_hash(spec)
     if key not in _PROBLEMS:  # rebuilt once per process and sweep
         _PROBLEMS.clear()

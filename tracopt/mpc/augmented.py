@@ -272,6 +272,35 @@ class EstimatorSettings:
         """theta of a soil (its values of the estimated parameters), in coordinates."""
         return np.array([to_coordinate(n, getattr(soil, n)) for n in self.parameters])
 
+    def nominal_coordinates(self, settings_of: str, soil) -> np.ndarray:
+        """theta of the nominal soil of an estimator, checked against the bounds.
+
+        ``settings_of`` names the estimator for the message. Raises InputError when
+        ``soil`` is not a Soil or one of its estimated values lies outside the bounds.
+
+        Examples
+        --------
+        >>> import tracopt
+        >>> st = EstimatorSettings()
+        >>> st.nominal_coordinates("ekf", tracopt.soils.get("lunar")).round(4).tolist()
+        [0.6109, -4.0286]
+        >>> st.nominal_coordinates("ekf", tracopt.soils.get("lunar").replace(friction_angle=60.0))
+        Traceback (most recent call last):
+        ...
+        tracopt.common.errors.InputError: ekf: the nominal soil's friction_angle = 60 is outside the estimator bounds (15, 50)
+        """
+        if not isinstance(soil, Soil):
+            raise InputError(f"{settings_of}: soil must be a tracopt.Soil, got "
+                             f"{type(soil).__name__}")
+        theta = self.coordinates(soil)
+        lo, hi = self.coordinate_bounds
+        for n, b, t, a, z in zip(self.parameters, self.bounds, theta, lo, hi):
+            if not a <= t <= z:
+                raise InputError(f"{settings_of}: the nominal soil's {n} = "
+                                 f"{getattr(soil, n):g} is outside the estimator bounds "
+                                 f"({b[0]:g}, {b[1]:g})")
+        return theta
+
     def soil(self, base: Soil, theta) -> Soil:
         """``base`` with the estimated parameters set to ``theta`` (coordinates)."""
         return base.replace(**{n: float(from_coordinate(n, t))

@@ -123,17 +123,10 @@ class ExtendedKalmanFilter:
         if not isinstance(settings, EstimatorSettings):
             raise InputError("settings must be a tracopt.mpc.augmented.EstimatorSettings, "  # noqa: TRY004
                              f"got {type(settings).__name__}")
-        if not isinstance(soil, Soil):
-            raise InputError(f"soil must be a tracopt.Soil, got {type(soil).__name__}")  # noqa: TRY004
         self.settings = settings
         self.soil = soil
+        self._theta0 = settings.nominal_coordinates("ekf", soil)
         self._lo, self._hi = settings.coordinate_bounds
-        self._theta0 = settings.coordinates(soil)
-        for n, b, t, lo, hi in zip(settings.parameters, settings.bounds, self._theta0,
-                                   self._lo, self._hi):
-            if not lo <= t <= hi:
-                raise InputError(f"the nominal soil's {n} = {getattr(soil, n):g} is outside "
-                                 f"the estimator bounds ({b[0]:g}, {b[1]:g})")
         self._step = _compiled_step(settings, compiled)
         nz = NX + settings.n_parameters
         q = np.concatenate([np.asarray(settings.process_noise) ** 2, settings.parameter_noise()])

@@ -99,19 +99,10 @@ class MovingHorizonEstimator:
         if not isinstance(settings, EstimatorSettings):
             raise InputError("settings must be a tracopt.mpc.augmented.EstimatorSettings, "  # noqa: TRY004
                              f"got {type(settings).__name__}")
-        if not isinstance(soil, Soil):
-            raise InputError(f"soil must be a tracopt.Soil, got {type(soil).__name__}")  # noqa: TRY004
         self.settings = settings
         self.soil = soil
+        self._theta0 = settings.nominal_coordinates("mhe", soil)
         self._lo, self._hi = settings.coordinate_bounds
-        self._theta0 = settings.coordinates(soil)
-        outside = [(n, b) for n, b, t, lo, hi in zip(settings.parameters, settings.bounds,
-                                                      self._theta0, self._lo, self._hi)
-                   if not lo <= t <= hi]
-        if outside:
-            n, b = outside[0]
-            raise InputError(f"the nominal soil's {n} = {getattr(soil, n):g} is outside the "
-                             f"estimator bounds ({b[0]:g}, {b[1]:g})")
         self._interval = compiled_interval(settings, compiled)
         self._maps = {}
         self._soil_vector = np.asarray(soil.parameter_vector(), float)

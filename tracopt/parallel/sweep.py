@@ -196,3 +196,23 @@ def _run_local(task, spec, bounds, todo, workers, warm, done, fail):
             discard_pool(pool)
             raise
         done(i, arrays)
+
+
+def check_version(spec: dict) -> None:
+    """Refuse a task whose sweep was started by another version of tracopt (a worker of
+    a cluster with another installation would compute other numbers).
+
+    Examples
+    --------
+    >>> from tracopt.common.version import __version__
+    >>> check_version({"tracopt": __version__})
+    >>> check_version({"tracopt": "0.0.0"})
+    Traceback (most recent call last):
+    ...
+    tracopt.common.errors.InputError: this worker runs tracopt ..., the sweep was started with tracopt 0.0.0: install the same version
+    """
+    from ..common.version import __version__
+
+    if spec.get("tracopt") != __version__:
+        raise InputError(f"this worker runs tracopt {__version__}, the sweep was started "
+                         f"with tracopt {spec.get('tracopt')}: install the same version")
