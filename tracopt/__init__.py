@@ -6,11 +6,12 @@ pressure–sinkage, Wong–Reece stress distribution, Janosi–Hanamoto shear), 
 
 import sys as _sys
 
+from .common.errors import InputError, SolverError, TracoptError
 from .common.version import __version__
 from .limits.critical import CriticalSlipSinkage, critical_slip_sinkage
 from .limits.load_limit import CriticalLoad, CriticalLoadGrid, critical_load
 from .limits.prediction import PredictionFit, fit_prediction_curve
-from .limits.surface import LimitSurface, limit_surface
+from .limits.surface import LimitSurface, limit_atlas, limit_surface
 from .limits.tractive import LimitResult, TractiveLimitError, tractive_limit
 from .model import contact, soils
 from .model.soil import Soil
@@ -44,6 +45,7 @@ __all__ = [
     "critical_load",
     "critical_slip_sinkage",
     "fit_prediction_curve",
+    "limit_atlas",
     "limit_surface",
     "sinkage_for_load",
     "soils",
@@ -51,6 +53,9 @@ __all__ = [
     "tractive_limit",
     "wheel_forces",
     "ConstantSinkage",
+    "InputError",
+    "SolverError",
+    "TracoptError",
     "CriticalLoad",
     "CriticalLoadGrid",
     "CriticalSlipSinkage",
