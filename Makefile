@@ -17,8 +17,11 @@ run: setup
 test: setup
 	$(PY) -m pytest
 
+# the longest validation (100 random wheels against a brute force, ~40 min without the
+# reference cache) runs last, so that a time budget (.ci/run) stops it rather than the rest
 test-slow: setup
-	$(PY) -m pytest -m slow
+	$(PY) -m pytest -m slow --ignore=tests/test_limits_random.py
+	$(PY) -m pytest -m slow tests/test_limits_random.py
 
 bench: setup
 	$(PY) benchmarks/bench_forces.py
