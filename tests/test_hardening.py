@@ -677,3 +677,9 @@ def test_critical_load_kind_has_a_work_limit(tmp_path):
     with pytest.raises(InputError, match=r"2 x 2.*max_points = N"):
         solve(load_problem(f), out=tmp_path / "out")
     assert not (tmp_path / "out").exists()
+
+
+def test_limit_surface_without_a_radius_names_it():
+    # found by the slow property run: radius=None raised KeyError('radius')
+    with pytest.raises(InputError, match="radius must be"):
+        tracopt.limit_surface(SAND, radius=None, friction_angle=[30.0])

@@ -224,6 +224,9 @@ def limit_surface(soil: Soil, radius, friction_angle=None, shear_deformation_mod
     scan_slips = v.count("scan_slips", scan_slips, 2)
     if chunk is not None:
         chunk = v.count("chunk", chunk)
+    if radius is None:
+        raise InputError("radius must be a number or a non-empty 1-d array of numbers [m], "
+                         "got None")
     given = {"radius": radius, "friction_angle": friction_angle,
              "shear_deformation_modulus": shear_deformation_modulus, "cohesion": cohesion,
              "n": n}
