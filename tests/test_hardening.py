@@ -683,3 +683,13 @@ def test_limit_surface_without_a_radius_names_it():
     # found by the slow property run: radius=None raised KeyError('radius')
     with pytest.raises(InputError, match="radius must be"):
         tracopt.limit_surface(SAND, radius=None, friction_angle=[30.0])
+
+
+def test_huge_shear_deformation_modulus_is_refused(capsys):
+    # found by the slow property run: K = 1e308 gave DP = null in `tracopt forces --json`
+    with pytest.raises(InputError, match="shear_deformation_modulus must be <= 1000 m"):
+        tracopt.soils.get("dry-sand").replace(shear_deformation_modulus=1e308)
+    err = one_error_line(*cli(capsys, "forces", "--sinkage", "0.0625", "--slip", "0",
+                              "--shear-deformation-modulus", "1e308", "--json")[::2])
+    assert "shear_deformation_modulus must be <= 1000 m" in err
+    assert tracopt.soils.get("dry-sand").replace(shear_deformation_modulus=1e3)  # allowed

@@ -26,6 +26,9 @@ from ..common import validation as v
 from ..common.errors import InputError
 
 #: Order of the soil entries in the parameter vector used by the symbolic model.
+#: Largest shear deformation modulus K accepted [m] (beyond it the model's shear overflows).
+MAX_SHEAR_MODULUS = 1e3
+
 SOIL_PARAMETERS = (
     "n",
     "k_c",
@@ -121,6 +124,10 @@ class Soil:
             "n_slip_driving": v.real("n_slip_driving", self.n_slip_driving),
             "n_slip_braking": v.real("n_slip_braking", self.n_slip_braking),
         }
+        if checked["shear_deformation_modulus"] > MAX_SHEAR_MODULUS:  # 1e308 gave NaN forces
+            raise InputError(f"shear_deformation_modulus must be <= {MAX_SHEAR_MODULUS:g} m "
+                             f"(soils have K of mm to cm), got "
+                             f"{v.number_text(checked['shear_deformation_modulus'])}")
         if checked["k_c"] == 0.0 and checked["k_phi"] == 0.0:
             raise InputError("k_c and k_phi must not both be 0: the soil would carry no load")
         if not checked["c1"] - checked["c2"] > 0.0:
