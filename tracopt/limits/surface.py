@@ -230,17 +230,7 @@ def limit_surface(soil: Soil, radius, friction_angle=None, shear_deformation_mod
     given = {"radius": radius, "friction_angle": friction_angle,
              "shear_deformation_modulus": shear_deformation_modulus, "cohesion": cohesion,
              "n": n}
-    arrays = {}
-    for name, vals in given.items():
-        if vals is not None:
-            arr = np.atleast_1d(v.real_array(name, vals))
-            if arr.ndim != 1 or arr.size == 0 or np.isnan(arr).any():
-                raise InputError(f"{name} must be a number or a non-empty 1-d array of "
-                                 f"numbers (no NaN), got {vals!r}")
-            arrays[name] = arr
-    sizes = [a.size for a in arrays.values()]
-    check_work("surface", math.prod(sizes), max_points,
-               what=f"a limit surface of {' x '.join(map(str, sizes))} points")
+    arrays = _grid_axes(given, "", "a limit surface", max_points)
     rad = arrays.pop("radius")
     for x in rad:  # validates width and every radius
         Wheel(float(x), width)
@@ -305,16 +295,7 @@ def limit_atlas(soil: Soil, axes: dict, slip=(0.0, 1.0), *, progress: bool | Non
     for name in ("radius", "width"):
         if name not in axes:
             raise InputError(f"an atlas needs a {name} axis (one value is an axis of length 1)")
-    arrays = {}
-    for name, vals in axes.items():
-        arr = np.atleast_1d(v.real_array(f"atlas axis {name}", vals))
-        if arr.ndim != 1 or arr.size == 0 or np.isnan(arr).any():
-            raise InputError(f"atlas axis {name} must be a non-empty list of numbers (no "
-                             f"NaN), got {vals!r}")
-        arrays[name] = arr
-    sizes = [a.size for a in arrays.values()]
-    check_work("surface", math.prod(sizes), max_points,
-               what=f"a limit atlas of {' x '.join(map(str, sizes))} points")
+    arrays = _grid_axes(axes, "atlas axis ", "a limit atlas", max_points)
     checked = {}
     for name, arr in arrays.items():
         for x in arr:
@@ -326,6 +307,30 @@ def limit_atlas(soil: Soil, axes: dict, slip=(0.0, 1.0), *, progress: bool | Non
     Wheel(float(checked["radius"].min()), float(checked["width"].min()))
     return _limit_sweep(soil, checked, None, (lo, hi), _count("scan_slips", scan_slips, 2),
                         start, chunk, workers, scheduler, out, progress)
+
+
+def _grid_axes(given: dict, label: str, what: str, max_points) -> dict:
+    """The axes of a surface or an atlas as 1-d float arrays (None: not an axis), checked
+    (numbers, non-empty, no NaN) and sized against the work limit before anything else.
+
+    Examples
+    --------
+    >>> _grid_axes({"radius": [0.1, 0.2], "n": None}, "", "a limit surface", None)
+    {'radius': array([0.1, 0.2])}
+    """
+    arrays = {}
+    for name, vals in given.items():
+        if vals is None:
+            continue
+        arr = np.atleast_1d(v.real_array(f"{label}{name}", vals))
+        if arr.ndim != 1 or arr.size == 0 or np.isnan(arr).any():
+            raise InputError(f"{label}{name} must be a number or a non-empty 1-d array of "
+                             f"numbers (no NaN), got {vals!r}")
+        arrays[name] = arr
+    sizes = [a.size for a in arrays.values()]
+    check_work("surface", math.prod(sizes), max_points,
+               what=f"{what} of {' x '.join(map(str, sizes))} points")
+    return arrays
 
 
 def _limit_sweep(soil, axes, width, slip, scan_slips, start, chunk, workers, scheduler, out,
