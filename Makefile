@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
-.PHONY: setup run test test-slow bench lint clean
+.PHONY: setup run test test-slow test-explore bench lint clean
 
 setup: $(VENV)/.installed
 
@@ -22,6 +22,10 @@ test: setup
 test-slow: setup
 	$(PY) -m pytest -m slow --ignore=tests/test_limits_random.py
 	$(PY) -m pytest -m slow tests/test_limits_random.py
+
+# the slow property tests with fresh random examples (hunting for hostile inputs)
+test-explore: setup
+	TRACOPT_HYPOTHESIS_EXPLORE=1 $(PY) -m pytest -m slow tests/test_properties.py
 
 bench: setup
 	$(PY) benchmarks/bench_forces.py

@@ -358,3 +358,51 @@ def test_cli_main_returns_128_plus_the_signal(monkeypatch, capsys):
     assert cli.main(["soils"]) == 143
     assert capsys.readouterr().err == "tracopt: stopped by SIGTERM\n"
     assert signal.getsignal(signal.SIGTERM) is before
+
+
+def test_signal_during_an_import_is_raised_after_it(tmp_path, monkeypatch):
+    """Before: a signal while a module was imported was raised inside the import (in an
+    extension module's initialisation, e.g. matplotlib's pybind11 modules, it became
+    ``ImportError: initialization failed``, a traceback). Now the import completes and
+    the interrupt is raised at the next line of the code that imported."""
+    (tmp_path / "tracopt_probe_module.py").write_text(textwrap.dedent("""
+        import os, signal, time
+        os.kill(os.getpid(), signal.SIGINT)
+        t0 = time.perf_counter()
+        while time.perf_counter() - t0 < 0.05:  # the signal arrives in this loop
+            pass
+        COMPLETE = True
+    """))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    caught = []
+    with interrupts.handled():
+        try:
+            import tracopt_probe_module  # noqa: F401
+            caught.append("no interrupt")
+        except KeyboardInterrupt as exc:
+            caught.append(exc)
+    module = sys.modules.pop("tracopt_probe_module", None)
+    exc = caught[0]
+    assert isinstance(exc, interrupts.Interrupted), caught
+    assert module is not None and module.COMPLETE  # the import was not cut short
+    frames = [f.filename for f in __import__("traceback").extract_tb(exc.__traceback__)]
+    assert not any("tracopt_probe_module" in f or f.startswith("<frozen") for f in frames)
+    assert frames[0] == __file__, frames  # raised here, not in the imported module
+
+
+def test_program_ignores_signals_once_the_command_has_returned():
+    """Before: a SIGTERM in the last milliseconds of ``tracopt run`` (the handlers
+    restored, the interpreter shutting down) killed the process: status -15."""
+    script = textwrap.dedent("""
+        import os, signal, sys
+        from tracopt.app import cli
+        cli._COMMANDS["soils"] = lambda args: 0
+        status = cli.main(["soils"], exiting=True)
+        os.kill(os.getpid(), signal.SIGTERM)  # after the command: changes nothing
+        os.kill(os.getpid(), signal.SIGINT)
+        print("exit", status, signal.getsignal(signal.SIGTERM) is signal.SIG_IGN)
+        sys.exit(status)
+    """)
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=60)
+    assert (proc.returncode, proc.stdout.strip()) == (0, "exit 0 True"), proc.stderr

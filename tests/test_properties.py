@@ -11,10 +11,12 @@ temporary file or folder is left beside it). The API either returns finite numbe
 valid input (NaN only where the input is NaN) or raises one ``InputError`` (or the
 ``SolverError`` it documents).
 
-Each test runs twice: a bounded number of examples in the default run (derandomised,
-so that it is reproducible), and ``TRACOPT_HYPOTHESIS_SCALE`` (default 20) times more,
-random, under the ``slow`` marker, which also runs the expensive commands in full
-(``tracopt report``, fits, MPC and design problems).
+Each test runs twice: a bounded number of examples in the default run, and
+``TRACOPT_HYPOTHESIS_SCALE`` (default 20) times more under the ``slow`` marker, which
+also runs the expensive commands in full (``tracopt report``, fits, MPC and design
+problems). Both are derandomised, so that a CI run is reproducible; ``make
+test-explore`` (``TRACOPT_HYPOTHESIS_EXPLORE=1``) runs the slow ones with fresh random
+examples, to hunt, and each failure it finds becomes a regression test of its own.
 """
 
 from __future__ import annotations
@@ -41,6 +43,10 @@ PROBLEMS = ROOT / "problems"
 BUNDLED = sorted(PROBLEMS.glob("*.toml"))
 RIG_TEXT = (PROBLEMS / "data" / "rig-synthetic.csv").read_text(encoding="utf-8")
 SCALE = int(os.environ.get("TRACOPT_HYPOTHESIS_SCALE", "20"))
+#: Fresh random examples on every run (hunting; ``make test-explore``). By default every
+#: run draws the same examples, so that CI is reproducible: a failure found by hunting
+#: becomes a regression test of its own.
+EXPLORE = os.environ.get("TRACOPT_HYPOTHESIS_EXPLORE", "") not in ("", "0")
 PROFILES = [pytest.param(False, id="default"),
             pytest.param(True, id="slow", marks=pytest.mark.slow)]
 WHEEL, SAND = tracopt.Wheel(0.1, 0.1), tracopt.soils.get("dry-sand")
@@ -49,7 +55,7 @@ WHEEL, SAND = tracopt.Wheel(0.1, 0.1), tracopt.soils.get("dry-sand")
 def budget(slow: bool, examples: int):
     """The settings of one property: ``examples`` by default, SCALE times more if slow."""
     return settings(max_examples=examples * SCALE if slow else examples, deadline=None,
-                    database=None, derandomize=not slow, print_blob=True,
+                    database=None, derandomize=not (slow and EXPLORE), print_blob=True,
                     suppress_health_check=list(HealthCheck))
 
 

@@ -444,13 +444,18 @@ _COMMANDS = {"forces": _cmd_forces, "sinkage": _cmd_sinkage, "soils": _cmd_soils
              "export-mpc": _cmd_export_mpc}
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, exiting: bool = False) -> int:
     """Entry point of the ``tracopt`` command; returns the exit status.
 
     Parameters
     ----------
     argv : list of str, optional
         The arguments after ``tracopt`` (default ``sys.argv[1:]``).
+    exiting : bool, optional
+        The process exits right after (the program ``tracopt``, :func:`entry`): SIGINT,
+        SIGTERM and SIGHUP stay caught until the end and are ignored once the command
+        has returned (its output is whole then), instead of getting their previous
+        handlers back (:func:`tracopt.common.interrupts.handled`).
 
     Returns
     -------
@@ -472,7 +477,7 @@ def main(argv: list[str] | None = None) -> int:
     2
     """
     argv = sys.argv[1:] if argv is None else [str(a) for a in argv]
-    with interrupts.handled():  # SIGINT, SIGTERM, SIGHUP: unwind, clean up, 128 + signal
+    with interrupts.handled(exiting=exiting):  # SIGINT, SIGTERM, SIGHUP: unwind, 128 + signal
         try:
             args = build_parser().parse_args(join_negative_values(argv))
             status = _COMMANDS[args.command](args)
@@ -491,6 +496,20 @@ def main(argv: list[str] | None = None) -> int:
             return status
 
 
+def entry() -> None:
+    """The program ``tracopt`` (``python -m tracopt``): :func:`main`, then exit with
+    its status; a signal after the command has returned no longer changes anything.
+
+    Examples
+    --------
+    >>> import subprocess, sys
+    >>> subprocess.run([sys.executable, "-m", "tracopt", "soils"], capture_output=True,
+    ...                check=True).returncode
+    0
+    """
+    sys.exit(main(exiting=True))
+
+
 def _signal_name(signum: int) -> str:
     import signal
 
@@ -501,4 +520,4 @@ def _signal_name(signum: int) -> str:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    entry()

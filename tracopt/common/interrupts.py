@@ -12,6 +12,10 @@ into ``tracopt report``), two ways in which a Ctrl-C is lost:
   Python helpers of ``casadi.py`` to try argument conversions and treats any exception
   there as "this conversion does not apply": a ``KeyboardInterrupt`` raised in such a
   helper is swallowed without a word (1 run in 8 of the measurement).
+* While a module is imported: an extension module's initialisation that calls Python
+  (matplotlib's pybind11 modules) turns the exception into ``ImportError:
+  initialization failed``, a traceback instead of an interrupt (seen once in 30 SIGTERMs
+  sent about 1 s into ``tracopt run``).
 
 SIGTERM's default action kills the process at once, leaving temporary files behind.
 (OSQP and ctypes calls keep the signal until they return, and Python raises it then;
@@ -23,10 +27,10 @@ command line:
 
 * a handler that *records* the signal and raises :class:`Interrupted` (a
   ``KeyboardInterrupt``) the first time, but never inside :func:`deferred` nor while a
-  frame of ``casadi.py`` is on the stack: there it raises the signal at the next line
-  of the code that called CasADi (a trace function on that frame), with a 5 ms timer
-  (``SIGALRM``) to try again as a fallback, so the exception is raised in tracopt's
-  own code, where nothing swallows it;
+  frame of ``casadi.py`` or an import is on the stack: there it raises the signal at
+  the next line of the code that called CasADi or imported (a trace function on that
+  frame), with a 5 ms timer (``SIGALRM``) to try again as a fallback, so the exception
+  is raised in tracopt's own code, where nothing swallows it;
 * :func:`deferred`, around a call into C code that would swallow an exception: inside
   it the handler only records; when the call returns, a recorded signal is raised;
 * :func:`check`, at the points where the run would commit something (before writing
@@ -35,6 +39,10 @@ command line:
   SIGHUP for the duration of a command, so that a termination unwinds like an
   interrupt (``finally`` blocks remove temporary files) and the command exits with
   ``128 + signal number`` (:func:`exit_status`; 130 for Ctrl-C, 143 for SIGTERM).
+  For the program itself (``handled(exiting=True)``) the signals are ignored once the
+  command has returned, instead of getting their default action back: the output is
+  whole by then and the exit status decided, and a SIGTERM in the last milliseconds
+  (the interpreter's shutdown) used to kill the process with no status of its own.
 
 Without :func:`handled` (the API in a user's program), :func:`deferred` installs the
 recording handler for SIGINT for the duration of the call only, where Python's default
@@ -98,7 +106,7 @@ def _maybe_raise(frame) -> None:
     global _raised
     if _pending is None or _raised or _depth > 0:  # deferred() raises it on exit
         return
-    if _in_casadi(frame):
+    if _unsafe(frame):
         if _installed:
             _raise_on_return(frame)
             if hasattr(signal, "setitimer"):
@@ -113,16 +121,19 @@ _traced = None  # the frame whose next line raises the recorded signal
 
 
 def _raise_on_return(frame) -> None:
-    """Raise the recorded signal at the next line of the first frame outside CasADi.
+    """Raise the recorded signal at the next line of the frame that called the
+    outermost CasADi function or import on the stack.
 
     The frame gets a trace function (``frame.f_trace``; ``sys.settrace`` switches
     tracing on, returning None for every new frame); an exception raised by a trace
     function is raised in the traced frame, here the code that called CasADi.
     """
     global _previous_trace, _traced
-    outer = frame
-    while outer is not None and _in_casadi(outer, walk=False):
-        outer = outer.f_back
+    outer, walk = None, frame
+    while walk is not None:
+        if _unsafe(walk, walk=False):
+            outer = walk.f_back
+        walk = walk.f_back
     if outer is None or _traced is not None:
         return
     _previous_trace, _traced = sys.gettrace(), outer
@@ -155,15 +166,19 @@ def _untrace() -> None:
         _previous_trace = None
 
 
-def _in_casadi(frame, walk: bool = True) -> bool:
-    """Whether a frame of the ``casadi`` package is on the stack (only ``frame`` itself
-    if not ``walk``): CasADi's SWIG layer may swallow an exception raised there."""
+#: Frames of Python's import machinery (an import is in progress).
+_IMPORT = "<frozen importlib."
+
+
+def _unsafe(frame, walk: bool = True) -> bool:
+    """Whether a frame of the ``casadi`` package or of an import is on the stack (only
+    ``frame`` itself if not ``walk``): CasADi's SWIG layer may swallow an exception
+    raised there, an extension module's initialisation turns it into an ImportError."""
     module = sys.modules.get("casadi")
     folder = os.path.dirname(getattr(module, "__file__", None) or "") if module else ""
-    if not folder:
-        return False
     while frame is not None:
-        if frame.f_code.co_filename.startswith(folder):
+        name = frame.f_code.co_filename
+        if name.startswith(_IMPORT) or (folder and name.startswith(folder)):
             return True
         if not walk:
             return False
@@ -233,12 +248,15 @@ def deferred():
 
 
 @contextmanager
-def handled(signals=SIGNALS):
+def handled(signals=SIGNALS, exiting: bool = False):
     """Turn ``signals`` into :class:`Interrupted` for the duration (the command line).
 
     A signal that is ignored (``SIG_IGN``, e.g. SIGHUP under ``nohup``) stays ignored.
-    The previous handlers are restored at the end. Outside the main thread this does
-    nothing (Python delivers signals to the main thread only).
+    The previous handlers are restored at the end, or, with ``exiting`` (the process
+    exits right after), ``signals`` are ignored from then on: the work is done, and a
+    signal during the interpreter's shutdown, where Python gives handlers back their
+    default action, would kill the process. Outside the main thread this does nothing
+    (Python delivers signals to the main thread only).
     """
     global _installed
     if not _main_thread():
@@ -257,6 +275,8 @@ def handled(signals=SIGNALS):
             signal.setitimer(signal.ITIMER_REAL, 0)
         _untrace()
         for s, h in previous.items():
+            if exiting and s in signals:
+                h = signal.SIG_IGN
             signal.signal(s, h if h is not None else signal.SIG_DFL)
         _installed = was
         _reset()
