@@ -13,6 +13,13 @@ oracle NMPC's step (IPOPT) of the recorded loop. The load average is printed bef
 and after (the machine may be shared). Issue 15's targets: MHE median <= 5 ms at a
 horizon >= 10 samples, EKF median <= 0.2 ms.
 
+Replayed back to back, the estimators run with hot caches; in a closed loop each
+update follows an IPOPT solve and a plant step, and pays cold caches (the EKF step
+took 3-5 times its replayed time there before its step became one compiled call of
+small code, docs/mpc.md). So the script also runs the closed loops of
+"adaptive-ekf" and "pi" and prints the EKF's in-loop update time (the
+``estimator_time_ms`` of ``tracopt run --json``) against the PI's in-loop step.
+
     python benchmarks/bench_adaptive.py [--problem FILE] [--steps 100]
 """
 
@@ -80,14 +87,24 @@ def main():
     print(f"{'pi':<10} median {np.median(pi_ms):8.3f} ms   max {pi_ms.max():8.3f} ms")
     print(f"{'nmpc':<10} median {np.median(nmpc_ms):8.3f} ms   max {nmpc_ms.max():8.3f} ms"
           "   (the oracle's IPOPT steps of the recorded loop)")
+    loops = {c.name: simulate(c, sc) for c in
+             build_controllers(replace(p, controllers=("adaptive-ekf", "pi"), scenario=sc))}
+    ekf_loop_ms = loops["adaptive-ekf"].estimation.estimator_time[1:] * 1e3
+    pi_loop_ms = loops["pi"].solve_time[1:] * 1e3
+    print(f"{'ekf loop':<10} median {np.median(ekf_loop_ms):8.3f} ms   max "
+          f"{ekf_loop_ms.max():8.3f} ms   (in the adaptive-ekf closed loop)")
+    print(f"{'pi loop':<10} median {np.median(pi_loop_ms):8.3f} ms   max "
+          f"{pi_loop_ms.max():8.3f} ms   (in the pi closed loop)")
+    results["ekf loop"] = ekf_loop_ms
     print("load average (1, 5, 15 min) after:  %.2f %.2f %.2f" % os.getloadavg())
-    print("\nratios of medians (same run):")
+    print(f"\nin-loop ekf / in-loop pi = {np.median(ekf_loop_ms) / np.median(pi_loop_ms):.2f}")
+    print("ratios of medians (same run):")
     for name, t in results.items():
         print(f"  {name:<10} / pi = {np.median(t) / np.median(pi_ms):7.2f}   "
               f"/ nmpc = {np.median(t) / np.median(nmpc_ms):6.3f}")
     print("\ntargets (issue 15):")
     for name, t in results.items():
-        target = TARGETS_MS["ekf" if name == "ekf" else "mhe"]
+        target = TARGETS_MS["ekf" if name.startswith("ekf") else "mhe"]
         verdict = "met" if np.median(t) <= target else "NOT met"
         print(f"  {name:<10} median {np.median(t):.3f} ms <= {target} ms: {verdict}")
 

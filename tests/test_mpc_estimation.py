@@ -234,3 +234,103 @@ def test_estimator_input_errors(cls):
     est.update([0.1, 1.4, 0.02])
     with pytest.raises(InputError, match="torque and the external force"):
         est.update([0.1, 1.4, 0.02])
+
+
+# the compiled EKF step's parts -------------------------------------------------------
+
+@pytest.mark.parametrize("n", [1, 2, 3, 5])
+def test_symmetric_eigen_sx_matches_lapack(n):
+    # the unrolled Jacobi rotations against numpy's eigh (LAPACK) on random matrices,
+    # and V orthogonal with V diag(lambda) V' = C
+    import casadi as ca
+
+    from tracopt.mpc.augmented import symmetric_eigen_sx
+
+    C = ca.SX.sym("C", n, n)
+    lam, V = symmetric_eigen_sx(ca.triu(C) + ca.triu(C, False).T)
+    f = ca.Function("eig", [C], [lam, V])
+    rng = np.random.default_rng(n)
+    for _ in range(50):
+        A = rng.normal(size=(n, n)) * np.exp(rng.normal(size=n))[:, None]
+        M = A @ A.T
+        lam_, V_ = (np.asarray(o) for o in f(M))
+        np.testing.assert_allclose(np.sort(lam_.ravel()), np.linalg.eigvalsh(M),
+                                   rtol=1e-12, atol=1e-12 * np.abs(M).max())
+        np.testing.assert_allclose(V_.T @ V_, np.eye(n), atol=1e-12)
+        np.testing.assert_allclose(V_ @ np.diag(lam_.ravel()) @ V_.T, M,
+                                   atol=1e-12 * np.abs(M).max())
+
+
+def test_capped_covariance_sx_is_the_lapack_cap():
+    # the EKF's compiled cap against cap_parameter_covariance (numpy's eigh): the same
+    # matrices, capped or not (unchanged bit for bit where no direction exceeds the prior)
+    import casadi as ca
+
+    from tracopt.mpc.augmented import cap_parameter_covariance, cap_parameter_covariance_sx
+
+    rng = np.random.default_rng(7)
+    for nth in (1, 2, 4):
+        n = 3 + nth
+        d = rng.uniform(0.1, 2.0, nth)
+        P = ca.SX.sym("P", n, n)
+        f = ca.Function("cap", [P], [cap_parameter_covariance_sx(P, d)])
+        capped = 0
+        for _ in range(100):
+            A = rng.normal(size=(n, n)) * np.r_[np.full(3, 0.01),
+                                                 d * rng.uniform(0.1, 1.3, nth) / np.sqrt(n)][:, None]
+            M = A @ A.T
+            ref = cap_parameter_covariance(M, d)
+            got = np.asarray(f(M))
+            if np.array_equal(ref, M):
+                np.testing.assert_array_equal(got, M)
+            else:
+                capped += 1
+                np.testing.assert_allclose(got, ref, rtol=0, atol=1e-13 * np.abs(ref).max())
+        assert 0 < capped < 100
+
+
+@pytest.mark.parametrize("names", [TWO, FOUR])
+def test_compact_interval_is_the_inlined_one(names):
+    # the call-based interval (chain rule through RK4 by hand) against CasADi's AD of
+    # the inlined one, at random states and parameters: equal to rounding
+    from tracopt.mpc.augmented import compact_interval
+
+    st = EstimatorSettings(parameters=names)
+    a, b = augmented_interval(st), compact_interval(st)
+    rng = np.random.default_rng(3)
+    truth = st.coordinates(LUNAR)
+    for _ in range(5):
+        x = np.array([0.1, 1.3, 0.024]) * rng.uniform(0.7, 1.3, 3)
+        th = truth + rng.normal(scale=0.05, size=truth.size)
+        args = (x, th, rng.uniform(1.0, 8.0), rng.uniform(0.0, 4.0), LUNAR.parameter_vector())
+        for ra, rb in zip(a(*args), b(*args)):
+            np.testing.assert_allclose(np.asarray(rb), np.asarray(ra), rtol=1e-11,
+                                       atol=1e-13 * float(np.abs(np.asarray(ra)).max()))
+
+
+def test_ekf_step_matches_the_filter_written_out():
+    # one compiled EKF step against the textbook equations in numpy (Simon 2006, 13.2),
+    # with the inlined interval's Jacobian: predict, Joseph update, clip, cap
+    from tracopt.mpc.augmented import cap_parameter_covariance
+
+    st = EstimatorSettings(parameters=TWO)
+    ys, us = _data(st, LUNAR, 3)
+    ekf = ExtendedKalmanFilter(st, LUNAR, compiled=False)
+    e0 = ekf.update(ys[0])
+    e1 = ekf.update(ys[1] + np.array([1e-3, -1e-2, 4e-4]), us[0], 1.0)
+    xf, ax, at = (np.asarray(o) for o in augmented_interval(st)(
+        e0.state, e0.theta, us[0], 1.0, LUNAR.parameter_vector()))
+    A = np.block([[ax, at], [np.zeros((2, 3)), np.eye(2)]])
+    Q = np.diag(np.r_[np.asarray(st.process_noise) ** 2, st.parameter_noise()])
+    P = A @ e0.covariance @ A.T + Q
+    y = ys[1] + np.array([1e-3, -1e-2, 4e-4])
+    R = np.diag(st.measurement_std(y) ** 2)
+    Hm = np.hstack([np.eye(3), np.zeros((3, 2))])
+    K = P @ Hm.T @ np.linalg.inv(Hm @ P @ Hm.T + R)
+    z = np.r_[xf.ravel(), e0.theta] + K @ (y - xf.ravel())
+    IKH = np.eye(5) - K @ Hm
+    Pn = cap_parameter_covariance(IKH @ P @ IKH.T + K @ R @ K.T, st.prior_std)
+    lo, hi = st.coordinate_bounds
+    z[3:] = np.clip(z[3:], lo, hi)
+    np.testing.assert_allclose(np.r_[e1.state, e1.theta], z, rtol=1e-10)
+    np.testing.assert_allclose(e1.covariance, Pn, rtol=1e-8, atol=1e-14)

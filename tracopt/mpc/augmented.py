@@ -341,10 +341,7 @@ def augmented_interval(settings: EstimatorSettings) -> ca.Function:
     x, u, fe = ca.SX.sym("x", nx), ca.SX.sym("u"), ca.SX.sym("f_ext")
     theta = ca.SX.sym("theta", settings.n_parameters)
     base = ca.SX.sym("soil", len(Soil.parameter_names))
-    entries = [base[i] for i in range(base.numel())]
-    for j, name in enumerate(settings.parameters):
-        entries[Soil.parameter_names.index(name)] = soil_entry(name, theta[j])
-    soil = ca.vertcat(*entries)
+    soil = _soil_with_theta(settings, base, theta)
     xn = rk4(lambda z: rates(z, u, fe, soil), x, settings.dt, settings.substeps)
     import hashlib
 
@@ -354,13 +351,66 @@ def augmented_interval(settings: EstimatorSettings) -> ca.Function:
                        ["x", "theta", "u", "f_ext", "soil"], ["xf", "A_x", "A_theta"])
 
 
+def _soil_with_theta(settings: EstimatorSettings, base, theta):
+    """The soil vector ``base`` with the estimated entries replaced by ``theta`` (SX)."""
+    entries = [base[i] for i in range(base.numel())]
+    for j, name in enumerate(settings.parameters):
+        entries[Soil.parameter_names.index(name)] = soil_entry(name, theta[j])
+    return ca.vertcat(*entries)
+
+
+@cache
+def compact_interval(settings: EstimatorSettings) -> ca.Function:
+    """:func:`augmented_interval` written with calls: small generated code (MX).
+
+    The same RK4 steps and exact Jacobian, with the Jacobian propagated through the
+    stages by the chain rule (the variational equation of RK4: with
+    D = d(stage input)/d(x_0, theta), dk_i = J_f(x_i) [D_i; 0 I]) and the rates and
+    their Jacobian J_f = d xdot/d(x, theta) one SX function called 4 x ``substeps``
+    times. :func:`augmented_interval` inlines all of them (about 70,000 operations
+    for two substeps); here the generated C holds one copy (a twelfth of that), which
+    is what a closed loop pays for with cold instruction caches between the NMPC's
+    solves (:mod:`tracopt.mpc.ekf`, module notes). Equal to :func:`augmented_interval`
+    to rounding.
+    """
+    rates = prediction_function(settings.dynamics, settings.quadrature)
+    nx, nth = len(STATES), settings.n_parameters
+    x, u, fe = ca.SX.sym("x", nx), ca.SX.sym("u"), ca.SX.sym("f_ext")
+    theta = ca.SX.sym("theta", nth)
+    base = ca.SX.sym("soil", len(Soil.parameter_names))
+    xdot = rates(x, u, fe, _soil_with_theta(settings, base, theta))
+    import hashlib
+
+    tag = hashlib.sha256(repr(settings).encode()).hexdigest()[:10]
+    rj = ca.Function(f"tracopt_mpc_ratesjac_{tag}", [x, theta, u, fe, base],
+                     [xdot, ca.jacobian(xdot, ca.vertcat(x, theta))])
+    X, T = ca.MX.sym("x", nx), ca.MX.sym("theta", nth)
+    U, F, B = ca.MX.sym("u"), ca.MX.sym("f_ext"), ca.MX.sym("soil", base.numel())
+    h = settings.dt / settings.substeps
+    E = ca.horzcat(ca.DM.zeros(nth, nx), ca.DM.eye(nth))  # d theta / d(x_0, theta)
+    xk, D = X, ca.horzcat(ca.DM.eye(nx), ca.DM.zeros(nx, nth))
+    for _ in range(settings.substeps):
+        ks, dks = [], []
+        for c in (0.0, 0.5, 0.5, 1.0):
+            xi = xk if not ks else xk + c * h * ks[-1]
+            Di = D if not dks else D + c * h * dks[-1]
+            f, J = rj(xi, T, U, F, B)
+            ks.append(f)
+            dks.append(ca.mtimes(J, ca.vertcat(Di, E)))
+        xk = xk + h / 6 * (ks[0] + 2 * ks[1] + 2 * ks[2] + ks[3])
+        D = D + h / 6 * (dks[0] + 2 * dks[1] + 2 * dks[2] + dks[3])
+    return ca.Function(f"tracopt_mpc_augint2_{tag}", [X, T, U, F, B],
+                       [xk, D[:, :nx], D[:, nx:]],
+                       ["x", "theta", "u", "f_ext", "soil"], ["xf", "A_x", "A_theta"])
+
+
 @cache
 def compiled_interval(settings: EstimatorSettings, use_compiled: bool = True) -> ca.Function:
-    """:func:`augmented_interval`, generated as C and compiled (cached on disk), or as SX.
+    """:func:`compact_interval`, generated as C and compiled (cached on disk), or as is.
 
-    ``use_compiled=False`` (or no C compiler) returns the SX function itself.
+    ``use_compiled=False`` (or no C compiler) returns the MX function itself.
     """
-    fn = augmented_interval(settings)
+    fn = compact_interval(settings)
     if not use_compiled:
         return fn
     from ..numeric.compile import compiled
@@ -464,3 +514,59 @@ def cap_parameter_covariance(P: np.ndarray, prior_std, nx: int = len(STATES)) ->
     P[:nx, nx:] = P[:nx, nx:] @ T.T
     P[nx:, :nx] = P[:nx, nx:].T
     return P
+
+
+def symmetric_eigen_sx(C, sweeps: int | None = None) -> tuple:
+    """Eigenvalues and eigenvectors (lambda, V) of a small symmetric SX matrix, C = V diag(lambda) V'.
+
+    Cyclic Jacobi rotations [1] unrolled into the expression graph (CasADi has no
+    symbolic eigensolver): the rotation of the pair (p, q) by
+    t = atan2(2 C_pq, C_qq - C_pp) / 2 zeroes C_pq. One rotation is exact for n = 2;
+    for n > 2, ``sweeps`` sweeps over all pairs (default 8: Jacobi converges
+    quadratically, a few sweeps reach rounding for the n <= 6 of the estimators).
+
+    References
+    ----------
+    .. [1] G. H. Golub, C. F. Van Loan, *Matrix Computations*, 4th ed., Sec. 8.5.
+
+    Examples
+    --------
+    >>> C = ca.SX.sym("C", 3, 3)
+    >>> lam, V = symmetric_eigen_sx(ca.triu(C) + ca.triu(C, False).T)
+    >>> f = ca.Function("eig", [C], [lam])
+    >>> A = np.array([[4.0, 1.0, 0.5], [1.0, 3.0, 0.2], [0.5, 0.2, 1.0]])
+    >>> bool(np.allclose(np.sort(np.asarray(f(A)).ravel()), np.linalg.eigvalsh(A), atol=1e-12))
+    True
+    """
+    n = C.size1()
+    V = ca.SX.eye(n)
+    pairs = [(p, q) for p in range(n) for q in range(p + 1, n)]
+    for _ in range(1 if n <= 2 else (8 if sweeps is None else sweeps)):
+        for p, q in pairs:
+            t = 0.5 * ca.atan2(2.0 * C[p, q], C[q, q] - C[p, p])
+            c, s = ca.cos(t), ca.sin(t)
+            J = ca.SX.eye(n)
+            J[p, p], J[q, q], J[p, q], J[q, p] = c, c, s, -s
+            C = ca.mtimes([J.T, C, J])
+            V = ca.mtimes(V, J)
+    return ca.diag(C), V
+
+
+def cap_parameter_covariance_sx(P, prior_std, nx: int = len(STATES)):
+    """:func:`cap_parameter_covariance` as an SX expression (the EKF's compiled step).
+
+    The same contraction, with the eigendecomposition of D^-1 C D^-1 by
+    :func:`symmetric_eigen_sx`; P unchanged (exactly) where no eigenvalue exceeds 1.
+    """
+    n = P.size1() - nx
+    d = ca.DM(np.asarray(prior_std, float))
+    C = P[nx:, nx:] / ca.mtimes(d, d.T)
+    lam, V = symmetric_eigen_sx(0.5 * (C + C.T))
+    s = ca.if_else(lam > 1.0, 1.0 / ca.sqrt(ca.fmax(lam, 1e-300)), 1.0)
+    T = ca.mtimes([ca.diag(d), V, ca.diag(s), V.T, ca.diag(1.0 / d)])
+    cap = ca.SX(P)
+    cap[nx:, nx:] = ca.mtimes([T, P[nx:, nx:], T.T])
+    cap[:nx, nx:] = ca.mtimes(P[:nx, nx:], T.T)
+    cap[nx:, :nx] = cap[:nx, nx:].T
+    worst = lam[0] if n == 1 else ca.mmax(lam)
+    return ca.if_else(worst > 1.0, cap, P)
