@@ -1,6 +1,6 @@
 """Sweeps on all cores and on Dask: points/s of a limit surface, measured in one run.
 
-    python benchmarks/bench_scale.py [--n 40] [--repeat 3] [--no-dask]
+    python benchmarks/bench_scale.py [--n 40] [--repeat 3] [--no-dask] [--baseline DIR]
 
 The n x n x n surface of benchmarks/bench_surface.py (dry sand, b = 0.1 m, slips [0, 1];
 r in [0.05, 1] m, phi in [20, 45] deg, K in [0.005, 0.05] m), solved in this process,
@@ -14,6 +14,11 @@ alternating, ``--repeat`` times:
 * ``2-worker LocalCluster``: ``scheduler=`` a ``dask.distributed.LocalCluster`` of two
   worker processes (started and warmed before the timing).
 
+* ``baseline`` (with ``--baseline DIR``, e.g. a worktree of the previous version): the
+  serial neighbour-start surface computed by the tracopt of ``DIR`` (put first on
+  ``sys.path``) in a child process started for each repetition, CPU time of the child's
+  computation only; its statuses and h/r are compared with this version's.
+
 Every parallel result is checked bitwise against the serial one. Printed per
 repetition: wall and CPU time, points/s, ratios against the serial run of the same
 repetition, and the 1-minute load average before and after (the machine is shared: a
@@ -25,7 +30,11 @@ when two processes ran at once.
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
@@ -33,6 +42,37 @@ import numpy as np
 import tracopt
 from tracopt.limits.surface import warm_kernels
 from tracopt.parallel.pool import process_pool
+
+#: The child of ``--baseline``: the serial surface of another checkout of tracopt.
+BASELINE = """
+import sys, time, json
+sys.path.insert(0, sys.argv[1])
+import numpy as np, tracopt
+assert tracopt.__file__.startswith(sys.argv[1]), tracopt.__file__
+n = int(sys.argv[2])
+grid = (np.linspace(0.05, 1.0, n), np.linspace(20.0, 45.0, n), np.linspace(0.005, 0.05, n))
+soil = tracopt.soils.get("dry-sand")
+tracopt.limit_surface(soil, [0.1, 0.2], [25.0], [0.01], progress=False, workers=1)
+c, t = time.process_time(), time.perf_counter()
+s = tracopt.limit_surface(soil, *grid, progress=False, workers=1)
+cpu, wall = time.process_time() - c, time.perf_counter() - t
+np.savez(sys.argv[3], sinkage_ratio=s.sinkage_ratio, slip=s.slip, status=s.status.astype(str))
+print(json.dumps({"cpu": cpu, "wall": wall, "chunk_cpu": s.timings.get("cpu", float("nan"))}))
+"""
+
+
+def run_baseline(path, n, rec):
+    """The serial surface of the tracopt at ``path`` in a child process: its arrays."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "baseline.npz")
+        load0 = os.getloadavg()[0]
+        proc = subprocess.run([sys.executable, "-c", BASELINE, os.path.abspath(path), str(n),
+                               out], capture_output=True, text=True, check=True)
+        load1 = os.getloadavg()[0]
+        r = json.loads(proc.stdout.strip().splitlines()[-1])
+        rec.setdefault("baseline", []).append({**r, "load": (load0, load1)})
+        with np.load(out) as d:
+            return {k: d[k] for k in d.files}
 
 
 def same(a, b) -> bool:
@@ -57,6 +97,8 @@ def main():
     ap.add_argument("--n", type=int, default=40)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--no-dask", action="store_true")
+    ap.add_argument("--baseline", metavar="DIR",
+                    help="also time the serial surface of the tracopt in DIR (a checkout)")
     args = ap.parse_args()
     soil = tracopt.soils.get("dry-sand")
     n = args.n
@@ -86,6 +128,14 @@ def main():
                 soil, *grid, start="scan", workers=1, **kw))
             serial = timed("serial", rec, lambda: tracopt.limit_surface(
                 soil, *grid, workers=1, **kw))
+            if args.baseline:
+                old = run_baseline(args.baseline, n, rec)
+                ok = np.array_equal(old["status"], serial.status.astype(str))
+                both = (serial.status == "optimal") & (old["status"] == "optimal")
+                dmax = float(np.max(np.abs(old["sinkage_ratio"][both]
+                                           - serial.sinkage_ratio[both]), initial=0.0))
+                print(f"rep {rep}: baseline vs this version: statuses equal {ok}, "
+                      f"max |dh/r| {dmax:.2e} ({int(both.sum())} points optimal in both)")
             local = timed("2 local workers", rec, lambda: tracopt.limit_surface(
                 soil, *grid, workers=2, **kw))
             runs = [("2 local workers", local)]
@@ -122,6 +172,10 @@ def main():
     print(f"  per-point CPU, one core: scan start {1e6 * med['scan']['cpu'] / N:.1f} us, "
           f"neighbour start {1e6 * med['serial']['cpu'] / N:.1f} us "
           f"(ratio {med['serial']['cpu'] / med['scan']['cpu']:.3f})")
+    if "baseline" in med:
+        print(f"  per-point CPU, one core: baseline {1e6 * med['baseline']['cpu'] / N:.1f} us, "
+              f"this version {1e6 * med['serial']['cpu'] / N:.1f} us (ratio "
+              f"{med['serial']['cpu'] / med['baseline']['cpu']:.3f})")
     for label in ("2 local workers", "2-worker LocalCluster"):
         if label in med:
             est = med["serial"]["chunk_cpu"] / (med[label]["chunk_cpu"] / 2)

@@ -34,6 +34,16 @@ LOW_RATIOS = np.geomspace(MIN_RATIO, SCAN_RATIOS[0], 13)[:-1]
 #: Golden-section steps of the search in h/r that confirms "no-traction".
 GOLDEN_STEPS = 40
 
+#: Slips of the starting grid of the certificate's branch and bound over the driving part
+#: of the interval: its ends (and s = 0 inside it); the worst slip s* is added. The
+#: proof does not rest on the grid (every cell is covered by the curvature bound of
+#: :mod:`tracopt.limits.curvature` or split), so it only sets the cost: at h* + tol DP is
+#: ~ -tol |dDP/dh| at s* and falls away from it, and the search spends its evaluations
+#: around s*, not on a grid elsewhere (on the 40^3 benchmark surface 11.3 evaluations a
+#: point from this grid against 16.0 from 9 slips). Braking slips keep their grid
+#: (:data:`tracopt.limits.slip.BRAKING_SPACING`), which has no derived bound.
+CERTIFY_SLIPS = 2
+
 #: Restarts of the polish from a witness that the certificate found above a limit.
 RESTARTS = 3
 
@@ -84,7 +94,10 @@ def polish(hr, s, lo, hi, r, b, P, hr_lo, hr_hi, iterations=40):
             ds = np.where(interior, ds_int, np.where(bound, 0.0, climb))
             s[i] = np.where(at_lo, lo, np.where(at_hi, hi, s_i))
         new_hr = hr[i] + np.nan_to_num(dh)
-        outside = (new_hr <= hr_lo[i]) | (new_hr >= hr_hi[i]) | ~np.isfinite(new_hr)
+        # a step onto an end of the bracket is kept: at a root DP is within rounding of
+        # 0 and the end was set from this very point (a step of ~1e-19 rounds to it);
+        # sending such a point to the midpoint restarted a bisection from there
+        outside = (new_hr < hr_lo[i]) | (new_hr > hr_hi[i]) | ~np.isfinite(new_hr)
         new_hr = np.where(outside, 0.5 * (hr_lo[i] + hr_hi[i]), new_hr)
         new_s = np.clip(s[i] + np.nan_to_num(ds), lo, hi)
         # at an interior worst slip, dDP/ds = 0: an error ds in s moves h/r by only
@@ -151,7 +164,8 @@ def certify(hr, s, lo, hi, r, b, P, tol=TOLERANCE) -> Certificate:
         above = drawbar_pull(hr + tol, s, r, b, P)
         proven, slip_above, evals = above < 0, s.copy(), 2 * n
     else:
-        res = maximise_over_slip(hr + tol, lo, hi, r, b, P, threshold=np.zeros(n), include=s)
+        res = maximise_over_slip(hr + tol, lo, hi, r, b, P, threshold=np.zeros(n), include=s,
+                                 points=CERTIFY_SLIPS)
         above, proven, slip_above, evals = res.value, res.proven, res.slip, res.evaluations + n
     ok = proven & (below >= 0) & np.isfinite(hr)
     return Certificate(ok, above, slip_above, proven, below, evals)

@@ -35,6 +35,13 @@ def drawbar_pull_derivatives(hr, s, r, b, P):
     return dp, d_h * r, d_s, d_hh * r * r, d_hs * r, d_ss
 
 
+def drawbar_pull_slip_derivatives(hr, s, r, b, P):
+    """DP, dDP/ds and d2DP/ds2 on the accurate model (exact, from the symbolic model):
+    what the branch and bound over slip needs, cheaper than
+    :func:`drawbar_pull_derivatives`."""
+    return evaluate("dp_slip_derivatives", hr * r, s, r, b, P)
+
+
 def expand(x, n):
     """``x`` broadcast to N problems along a new first axis (a view, no copy)."""
     return np.broadcast_to(np.asarray(x, float), (n,) + np.shape(x)[1:])

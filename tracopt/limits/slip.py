@@ -41,7 +41,7 @@ import numpy as np
 from ..common import validation as v
 from ..common.errors import InputError
 from .curvature import SAFETY, cell_curvature_bound, slip_curvature_bound
-from .scan import drawbar_pull_derivatives, expand
+from .scan import drawbar_pull_derivatives, drawbar_pull_slip_derivatives, expand
 
 #: Slips of the grid that starts every branch and bound (limits, surfaces, certificates:
 #: the same resolution everywhere). The branch and bound refines where needed, so the
@@ -133,8 +133,6 @@ class SlipMaximum:
         level is ``threshold`` (if given) or ``value + atol``.
     witness : ndarray of bool
         ``value >= threshold`` (always False without a threshold).
-    derivative : ndarray
-        d DP / d(h/r) at (h/r, ``slip``), for the envelope slope of max_s DP in h.
     evaluations : int
         States evaluated (DP with its derivatives), all problems together.
     """
@@ -143,7 +141,6 @@ class SlipMaximum:
     slip: np.ndarray
     proven: np.ndarray
     witness: np.ndarray
-    derivative: np.ndarray
     evaluations: int
 
 
@@ -222,15 +219,20 @@ def maximise_over_slip(hr, lo, hi, r, b, P, *, threshold=None, atol=None,
         extra = np.clip(np.where(np.isfinite(extra), extra, lo), lo, hi)
         grid = np.sort(np.concatenate([grid, extra], axis=1), axis=1)
     k = grid.shape[1]
-    rows = np.repeat(np.arange(n), k)
-    s_flat = grid.ravel()
-    f, f_h, f_s, f_ss = _derivatives(hr[rows], s_flat, r[rows], b[rows], P[rows])
-    evaluations = s_flat.size
-    f, f_s, f_ss = f.reshape(n, k), f_s.reshape(n, k), f_ss.reshape(n, k)
+    # a slip given twice (an included slip on the grid, e.g. a worst slip at an end) is
+    # evaluated once: its columns copy the first (the same state, the same numbers)
+    first = np.ones((n, k), bool)
+    first[:, 1:] = grid[:, 1:] != grid[:, :-1]
+    rows, cols = np.nonzero(first)
+    f, f_s, f_ss = (np.zeros((n, k)) for _ in range(3))
+    f[rows, cols], f_s[rows, cols], f_ss[rows, cols] = _derivatives(
+        hr[rows], grid[rows, cols], r[rows], b[rows], P[rows])
+    evaluations = rows.size
+    src = np.maximum.accumulate(np.where(first, np.arange(k), 0), axis=1)
+    f, f_s, f_ss = (np.take_along_axis(x, src, axis=1) for x in (f, f_s, f_ss))
     best = f.max(axis=1)
     j = f.argmax(axis=1)
     arg = grid[np.arange(n), j]
-    d_h = f_h.reshape(n, k)[np.arange(n), j]
     if threshold is None:
         thr = np.full(n, -np.inf)
         tol = (1e-12 * np.abs(f).max(axis=1) + 1e-15 if atol is None
@@ -250,12 +252,13 @@ def maximise_over_slip(hr, lo, hi, r, b, P, *, threshold=None, atol=None,
         m_all = slip_curvature_bound(hr[:, None], probe[None, :], r[:, None], b[:, None],
                                      P[:, None, :])
         m_row = cell_curvature_bound(m_all.max(axis=1), m_all.max(axis=1))
-    # cells between consecutive grid slips, as flat arrays
-    cp = np.repeat(np.arange(n), k - 1)
-    ca, cb = grid[:, :-1].ravel(), grid[:, 1:].ravel()
-    fa, fb = f[:, :-1].ravel(), f[:, 1:].ravel()
-    sa, sb = f_s[:, :-1].ravel(), f_s[:, 1:].ravel()
-    qa, qb = f_ss[:, :-1].ravel(), f_ss[:, 1:].ravel()
+    # cells between consecutive grid slips (of positive width), as flat arrays
+    wide = first[:, 1:].ravel()
+    cp = np.repeat(np.arange(n), k - 1)[wide]
+    ca, cb = grid[:, :-1].ravel()[wide], grid[:, 1:].ravel()[wide]
+    fa, fb = f[:, :-1].ravel()[wide], f[:, 1:].ravel()[wide]
+    sa, sb = f_s[:, :-1].ravel()[wide], f_s[:, 1:].ravel()[wide]
+    qa, qb = f_ss[:, :-1].ravel()[wide], f_ss[:, 1:].ravel()[wide]
     has_thr = threshold is not None
     unresolved = np.zeros(n, bool)
     fields = ("cp", "ca", "cb", "fa", "fb", "sa", "sb", "qa", "qb")
@@ -280,24 +283,24 @@ def maximise_over_slip(hr, lo, hi, r, b, P, *, threshold=None, atol=None,
             break
         cells, pts, vals = _refine(cells, ra, rb, hr, r, b, P)
         evaluations += pts.size
-        prob, pf, ph = vals
+        prob, pf = vals
         order = np.argsort(pf)  # ascending: the largest value per problem is written last
         better = pf[order] > best[prob[order]]
         w = prob[order][better]
-        best[w], arg[w], d_h[w] = pf[order][better], pts[order][better], ph[order][better]
+        best[w], arg[w] = pf[order][better], pts[order][better]
     witness = (best >= thr) & has_thr
     proven = ~unresolved & ~witness & np.isfinite(best)  # NaN states prove nothing
-    return SlipMaximum(best, arg, proven, witness, d_h, int(evaluations))
+    return SlipMaximum(best, arg, proven, witness, int(evaluations))
 
 
 def _refine(cells, ra, rb, hr, r, b, P):
     """Split the open cells at their :func:`_split_points`, evaluate the new points and
-    return the new cells with (problem, DP, dDP/d(h/r)) of the points."""
+    return the new cells with (problem, DP) of the points."""
     cp, ca, cb = cells["cp"], cells["ca"], cells["cb"]
     pts, owner = _split_points(ca, cb, cells["fa"], cells["fb"], cells["sa"], cells["sb"],
                                cells["qa"], cells["qb"], ra, rb)
     prob = cp[owner]
-    pf, ph, ps, pss = _derivatives(hr[prob], pts, r[prob], b[prob], P[prob])
+    pf, ps, pss = _derivatives(hr[prob], pts, r[prob], b[prob], P[prob])
     # the new cells: the boundaries of each open cell, sorted, taken pairwise
     m = ca.size
     own = np.concatenate([np.arange(m), owner, np.arange(m)])
@@ -311,7 +314,7 @@ def _refine(cells, ra, rb, hr, r, b, P):
     new = {"cp": cp[own[:-1][pair]], "ca": pos[:-1][pair], "cb": pos[1:][pair],
            "fa": val[:-1][pair], "fb": val[1:][pair], "sa": slo[:-1][pair],
            "sb": slo[1:][pair], "qa": cur[:-1][pair], "qb": cur[1:][pair]}
-    return new, pts, (prob, pf, ph)
+    return new, pts, (prob, pf)
 
 
 def _split_points(ca, cb, fa, fb, sa, sb, qa, qb, ra, rb):
@@ -319,8 +322,13 @@ def _split_points(ca, cb, fa, fb, sa, sb, qa, qb, ra, rb):
 
     A cell whose end slopes show an interior maximum (DP'(a) > 0 > DP'(b)) is split at
     the Newton point of DP' = 0 from its better end (kept inside the uncovered part);
-    any other cell at both edges of its uncovered part [a + reach_a, b - reach_b], and
-    also at its middle when that part is more than half the cell.
+    any other cell at the edge of its uncovered part [a + reach_a, b - reach_b] next to
+    its better end (the end whose bound is the weakest: next to a worst slip, where DP
+    is within tol |dDP/dh| of 0 in a certificate, the reaches grow geometrically from
+    there), and also at its middle when that part is more than half the cell. The other
+    edge would mostly be covered by the new point's reach: splitting at one edge a round
+    takes more rounds but fewer evaluations (8.5 instead of 11.2 a point for the
+    certificates of the 40^3 benchmark surface).
     """
     ga, gb = ca + ra, cb - rb
     width = cb - ca
@@ -336,8 +344,9 @@ def _split_points(ca, cb, fa, fb, sa, sb, qa, qb, ra, rb):
     pad = 1e-3 * inner
     newton = np.clip(newton, ga + pad, gb - pad)
     idx = np.arange(ca.size)
-    pts = [newton[bracket], ga[~bracket], gb[~bracket]]
-    owner = [idx[bracket], idx[~bracket], idx[~bracket]]
+    edge = np.where(fa >= fb, ga, gb)
+    pts = [newton[bracket], edge[~bracket]]
+    owner = [idx[bracket], idx[~bracket]]
     wide = ~bracket & (inner > 0.5 * width)
     pts.append(0.5 * (ga + gb)[wide])
     owner.append(idx[wide])
@@ -353,9 +362,8 @@ def _split_points(ca, cb, fa, fb, sa, sb, qa, qb, ra, rb):
 
 
 def _derivatives(hr, s, r, b, P):
-    """DP, dDP/d(h/r), dDP/ds, d2DP/ds2 on the accurate model, flat arrays."""
-    dp, d_h, d_s, _, _, d_ss = drawbar_pull_derivatives(hr, s, r, b, P)
-    return dp, d_h, d_s, d_ss
+    """DP, dDP/ds, d2DP/ds2 on the accurate model, flat arrays."""
+    return drawbar_pull_slip_derivatives(hr, s, r, b, P)
 
 
 def max_over_slip(hr, lo, hi, r, b, P, points: int = GRID_SLIPS, include=None):

@@ -113,12 +113,37 @@ def _drawbar_pull_derivatives(mode: Mode, quadrature: QuadratureOptions | None
                        ["DP", "DP_h", "DP_s", "DP_hh", "DP_hs", "DP_ss"])
 
 
+def drawbar_pull_slip_derivatives(mode: Mode | str = "general",
+                                  quadrature: QuadratureOptions | None = DEFAULT_QUADRATURE
+                                  ) -> ca.Function:
+    """``casadi.Function`` (h, s, r, b, soil) -> ``DP``, ``DP_s``, ``DP_ss`` (exact AD).
+
+    What the branch and bound over slip of :mod:`tracopt.limits.slip` needs at each of
+    its points, at about 60 % of the cost of :func:`drawbar_pull_derivatives`.
+    """
+    return _drawbar_pull_slip_derivatives(Mode.of(mode), quadrature)
+
+
+@cache
+def _drawbar_pull_slip_derivatives(mode: Mode, quadrature: QuadratureOptions | None
+                                   ) -> ca.Function:
+    f = force_function(mode, quadrature)
+    h, s, r, b = (ca.SX.sym(x) for x in ("h", "s", "r", "b"))
+    p = ca.SX.sym("soil", len(SOIL_PARAMETERS))
+    dp = f(h, s, r, b, p)[0]
+    d_s = ca.gradient(dp, s)
+    return ca.Function(f"tracopt_dpslip_{mode.value}", [h, s, r, b, p],
+                       [dp, d_s, ca.jacobian(d_s, s)], ["h", "s", "r", "b", "soil"],
+                       ["DP", "DP_s", "DP_ss"])
+
+
 #: kind -> (function factory (mode, quadrature), number of outputs)
 _KINDS = {
     "layout": (lambda mode, quadrature: layout_function(), 1),
     "forces": (force_function, 5),
     "load": (load_function, 2),
     "dp_derivatives": (drawbar_pull_derivatives, 6),
+    "dp_slip_derivatives": (drawbar_pull_slip_derivatives, 3),
 }
 
 
@@ -128,9 +153,10 @@ def evaluate(kind: str, sinkage, slip, radius, width, soil,
 
     Parameters
     ----------
-    kind : {"forces", "load", "dp_derivatives"}
-        Outputs (DP, Fz, T, theta_f, theta_m), (Fz, dFz/dh), or DP with its first and
-        second derivatives in (h, s) (see :func:`drawbar_pull_derivatives`).
+    kind : {"forces", "load", "dp_derivatives", "dp_slip_derivatives"}
+        Outputs (DP, Fz, T, theta_f, theta_m), (Fz, dFz/dh), DP with its first and
+        second derivatives in (h, s) (see :func:`drawbar_pull_derivatives`), or DP with
+        its first and second derivatives in s (:func:`drawbar_pull_slip_derivatives`).
     sinkage, slip, radius, width : array_like
         Broadcast together (and with ``soil``).
     soil : array_like, shape (..., len(SOIL_PARAMETERS))
