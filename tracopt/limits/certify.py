@@ -25,7 +25,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from .result import MAX_RATIO, MIN_RATIO, TOLERANCE
-from .scan import SCAN_RATIOS, drawbar_pull, drawbar_pull_derivatives, expand
+from .scan import (
+    SCAN_RATIOS,
+    drawbar_pull,
+    drawbar_pull_derivatives,
+    drawbar_pull_gradient,
+    expand,
+)
 from .slip import maximise_over_slip
 
 #: Sinkage ratios below the scans' smallest, searched before "no-traction" is reported.
@@ -54,6 +60,10 @@ def polish(hr, s, lo, hi, r, b, P, hr_lo, hr_hi, iterations=40):
     At the limit DP(h, s*) = 0 and either dDP/ds = 0 (interior worst slip) or s* is a
     bound with dDP/ds pointing out of the interval. Vectorised over N problems; the
     sinkage ratio is kept in [hr_lo, hr_hi]. Returns (hr, s, converged).
+
+    A problem at one slip, or at an end of its interval, needs only DP and its gradient
+    for its step in h (a third of the cost of the second derivatives); the second
+    derivatives are evaluated only where dDP/ds points into the interval there.
     """
     hr, s = np.array(hr, float), np.array(s, float)
     n = hr.size
@@ -61,12 +71,13 @@ def polish(hr, s, lo, hi, r, b, P, hr_lo, hr_hi, iterations=40):
     hr_lo, hr_hi = np.array(hr_lo, float), np.array(hr_hi, float)
     fixed = lo == hi
     converged = np.zeros(n, bool)
+    last = np.full(n, np.nan)  # the previous Newton step in h/r (NaN: none)
     for _ in range(iterations):
         act = ~converged
         if not act.any():
             break
         i = np.flatnonzero(act)
-        dp, d_h, d_s, _, d_hs, d_ss = drawbar_pull_derivatives(hr[i], s[i], r[i], b[i], P[i])
+        dp, d_h, d_s, d_hs, d_ss = _kkt_derivatives(hr[i], s[i], lo, hi, r[i], b[i], P[i])
         # keep the bracket: DP >= 0 below the limit, < 0 above it
         hr_lo[i] = np.where(dp >= 0, np.maximum(hr_lo[i], hr[i]), hr_lo[i])
         hr_hi[i] = np.where(dp < 0, np.minimum(hr_hi[i], hr[i]), hr_hi[i])
@@ -102,11 +113,40 @@ def polish(hr, s, lo, hi, r, b, P, hr_lo, hr_hi, iterations=40):
         new_s = np.clip(s[i] + np.nan_to_num(ds), lo, hi)
         # at an interior worst slip, dDP/ds = 0: an error ds in s moves h/r by only
         # O(ds^2), so 1e-7 in s is ample for 1e-13 in h/r
-        done = (np.abs(new_hr - hr[i]) <= 1e-12) & (np.abs(new_s - s[i]) <= 1e-7)
+        step = np.abs(new_hr - hr[i])
+        done = (step <= 1e-12) & (np.abs(new_s - s[i]) <= 1e-7)
+        # quadratic convergence (a Newton step after a Newton step, the second at most
+        # 1e-6): the next step, ~ step^2 / last^2 * step, is below 1e-14; it need not be
+        # evaluated (the certificate checks the result either way)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            quad = (step <= 1e-6) & (step * step * step <= 1e-14 * last[i] * last[i])
+        done |= quad & ~outside & (np.abs(new_s - s[i]) <= 1e-7)
         done |= (hr_hi[i] - hr_lo[i] <= 1e-13)
+        last[i] = np.where(outside, np.nan, step)
         hr[i], s[i] = new_hr, new_s
         converged[i[done]] = True
     return hr, s, converged
+
+
+def _kkt_derivatives(hr, s, lo, hi, r, b, P):
+    """DP, dDP/dh, dDP/ds, d2DP/dh ds, d2DP/ds2 for the polish; the second derivatives
+    NaN (not evaluated) where the step is in h alone: one slip, or a slip at an end of the
+    interval with dDP/ds pointing out of it (the rule of :func:`polish`)."""
+    n = hr.size
+    dp, d_h, d_s = np.empty(n), np.empty(n), np.empty(n)
+    d_hs, d_ss = np.full(n, np.nan), np.full(n, np.nan)
+    end = (np.ones(n, bool) if lo == hi
+           else (s <= lo + 1e-10) | (s >= hi - 1e-10))
+    k = np.flatnonzero(end)
+    if k.size:
+        dp[k], d_h[k], d_s[k] = drawbar_pull_gradient(hr[k], s[k], r[k], b[k], P[k])
+    if lo != hi:  # at an end with dDP/ds pointing inwards: the full KKT step
+        inward = end & ~(((s <= lo + 1e-10) & (d_s <= 0)) | ((s >= hi - 1e-10) & (d_s >= 0)))
+        k = np.flatnonzero(~end | inward)
+        if k.size:
+            dp[k], d_h[k], d_s[k], _, d_hs[k], d_ss[k] = drawbar_pull_derivatives(
+                hr[k], s[k], r[k], b[k], P[k])
+    return dp, d_h, d_s, d_hs, d_ss
 
 
 @dataclass(frozen=True)

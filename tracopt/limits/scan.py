@@ -42,6 +42,13 @@ def drawbar_pull_slip_derivatives(hr, s, r, b, P):
     return evaluate("dp_slip_derivatives", hr * r, s, r, b, P)
 
 
+def drawbar_pull_gradient(hr, s, r, b, P):
+    """DP, dDP/d(h/r) and dDP/ds on the accurate model (exact), ~30 % of the cost of
+    :func:`drawbar_pull_derivatives`."""
+    dp, d_h, d_s = evaluate("dp_gradient", hr * r, s, r, b, P)
+    return dp, d_h * r, d_s
+
+
 def expand(x, n):
     """``x`` broadcast to N problems along a new first axis (a view, no copy)."""
     return np.broadcast_to(np.asarray(x, float), (n,) + np.shape(x)[1:])

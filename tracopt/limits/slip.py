@@ -7,17 +7,18 @@ is 0.002 for r = 1.5 m, K = 3 mm), and Newton's method started only from interio
 maxima misses a peak next to an end of the interval. :func:`maximise_over_slip` does
 not depend on the width of a peak:
 
-* DP, dDP/ds and d2DP/ds2 are evaluated at the slips of a grid (ends, s = 0 and any
-  extra slips included);
+* DP and dDP/ds (and d2DP/ds2 at braking slips) are evaluated at the slips of a grid
+  (ends, s = 0 and any extra slips included);
 * on each cell [a, b] of driving slips, d2DP/ds2 <= M (:mod:`tracopt.limits.curvature`,
   a bound derived from the normal stress alone), so DP(s) <= q_a(s) = DP(a) +
   DP'(a)(s - a) + M (s - a)^2 / 2 and DP(s) <= q_b(s) likewise: the cell cannot reach
   a level L where both bounds stay below L, i.e. where the reaches of q_a and q_b
   below L cover the cell;
-* a cell that is not covered is split at the edges of its uncovered part (and its
-  middle if that part is wide), or, when its end slopes show an interior maximum
-  (DP'(a) > 0 > DP'(b)), at the Newton point of dDP/ds = 0; the new points are
-  evaluated, for all problems and cells at once, until every cell is covered.
+* a cell that is not covered is split at the edge of its uncovered part next to its
+  better end (and its middle if that part is wide), or, when its end slopes show an
+  interior maximum (DP'(a) > 0 > DP'(b)), at the zero of dDP/ds (Newton or secant);
+  the new points are evaluated, for all problems and cells at once, until every cell
+  is covered.
 
 With ``threshold`` the level is that threshold: the search ends with a witness (a slip
 where DP >= threshold) or with the proof, on the model, that DP < threshold at every
@@ -41,7 +42,12 @@ import numpy as np
 from ..common import validation as v
 from ..common.errors import InputError
 from .curvature import SAFETY, cell_curvature_bound, slip_curvature_bound
-from .scan import drawbar_pull_derivatives, drawbar_pull_slip_derivatives, expand
+from .scan import (
+    drawbar_pull_derivatives,
+    drawbar_pull_gradient,
+    drawbar_pull_slip_derivatives,
+    expand,
+)
 
 #: Slips of the grid that starts every branch and bound (limits, surfaces, certificates:
 #: the same resolution everywhere). The branch and bound refines where needed, so the
@@ -226,7 +232,7 @@ def maximise_over_slip(hr, lo, hi, r, b, P, *, threshold=None, atol=None,
     rows, cols = np.nonzero(first)
     f, f_s, f_ss = (np.zeros((n, k)) for _ in range(3))
     f[rows, cols], f_s[rows, cols], f_ss[rows, cols] = _derivatives(
-        hr[rows], grid[rows, cols], r[rows], b[rows], P[rows])
+        hr[rows], grid[rows, cols], r[rows], b[rows], P[rows], lo)
     evaluations = rows.size
     src = np.maximum.accumulate(np.where(first, np.arange(k), 0), axis=1)
     f, f_s, f_ss = (np.take_along_axis(x, src, axis=1) for x in (f, f_s, f_ss))
@@ -281,7 +287,7 @@ def maximise_over_slip(hr, lo, hi, r, b, P, *, threshold=None, atol=None,
         ra, rb = ra[keep], rb[keep]
         if cells["cp"].size == 0:
             break
-        cells, pts, vals = _refine(cells, ra, rb, hr, r, b, P)
+        cells, pts, vals = _refine(cells, ra, rb, hr, r, b, P, lo)
         evaluations += pts.size
         prob, pf = vals
         order = np.argsort(pf)  # ascending: the largest value per problem is written last
@@ -293,14 +299,14 @@ def maximise_over_slip(hr, lo, hi, r, b, P, *, threshold=None, atol=None,
     return SlipMaximum(best, arg, proven, witness, int(evaluations))
 
 
-def _refine(cells, ra, rb, hr, r, b, P):
+def _refine(cells, ra, rb, hr, r, b, P, lo):
     """Split the open cells at their :func:`_split_points`, evaluate the new points and
     return the new cells with (problem, DP) of the points."""
     cp, ca, cb = cells["cp"], cells["ca"], cells["cb"]
     pts, owner = _split_points(ca, cb, cells["fa"], cells["fb"], cells["sa"], cells["sb"],
                                cells["qa"], cells["qb"], ra, rb)
     prob = cp[owner]
-    pf, ps, pss = _derivatives(hr[prob], pts, r[prob], b[prob], P[prob])
+    pf, ps, pss = _derivatives(hr[prob], pts, r[prob], b[prob], P[prob], lo)
     # the new cells: the boundaries of each open cell, sorted, taken pairwise
     m = ca.size
     own = np.concatenate([np.arange(m), owner, np.arange(m)])
@@ -321,7 +327,9 @@ def _split_points(ca, cb, fa, fb, sa, sb, qa, qb, ra, rb):
     """Points at which to split the open cells, and the cell each belongs to.
 
     A cell whose end slopes show an interior maximum (DP'(a) > 0 > DP'(b)) is split at
-    the Newton point of DP' = 0 from its better end (kept inside the uncovered part);
+    the zero of DP' (kept inside the uncovered part): the Newton point from its better
+    end where d2DP/ds2 was evaluated (braking slips), else the zero of the secant of
+    DP' between the ends;
     any other cell at the edge of its uncovered part [a + reach_a, b - reach_b] next to
     its better end (the end whose bound is the weakest: next to a worst slip, where DP
     is within tol |dDP/dh| of 0 in a certificate, the reaches grow geometrically from
@@ -338,7 +346,9 @@ def _split_points(ca, cb, fa, fb, sa, sb, qa, qb, ra, rb):
         na = np.where(qa < 0, ca - sa / qa, np.nan)
         nb = np.where(qb < 0, cb - sb / qb, np.nan)
         cross = (fb - fa + sa * ca - sb * cb) / (sa - sb)  # where the tangents meet
+        secant = ca + sa * (cb - ca) / (sa - sb)  # the zero of DP' interpolated
     newton = np.where(fa >= fb, na, nb)
+    newton = np.where(np.isfinite(newton), newton, secant)
     newton = np.where(np.isfinite(newton), newton, cross)
     newton = np.where(np.isfinite(newton), newton, 0.5 * (ga + gb))
     pad = 1e-3 * inner
@@ -361,9 +371,22 @@ def _split_points(ca, cb, fa, fb, sa, sb, qa, qb, ra, rb):
     return pts, owner
 
 
-def _derivatives(hr, s, r, b, P):
-    """DP, dDP/ds, d2DP/ds2 on the accurate model, flat arrays."""
-    return drawbar_pull_slip_derivatives(hr, s, r, b, P)
+def _derivatives(hr, s, r, b, P, lo):
+    """DP, dDP/ds, d2DP/ds2 on the accurate model, flat arrays.
+
+    d2DP/ds2 is needed only where the sampled curvature of braking cells uses it (s <= 0
+    in an interval with braking slips); elsewhere it is NaN and DP with its gradient,
+    a third of the cost, is evaluated.
+    """
+    f, f_s, f_ss = np.empty(s.size), np.empty(s.size), np.full(s.size, np.nan)
+    need = s <= 0.0 if lo < 0.0 else np.zeros(s.size, bool)
+    k = np.flatnonzero(~need)
+    if k.size:
+        f[k], _, f_s[k] = drawbar_pull_gradient(hr[k], s[k], r[k], b[k], P[k])
+    k = np.flatnonzero(need)
+    if k.size:
+        f[k], f_s[k], f_ss[k] = drawbar_pull_slip_derivatives(hr[k], s[k], r[k], b[k], P[k])
+    return f, f_s, f_ss
 
 
 def max_over_slip(hr, lo, hi, r, b, P, points: int = GRID_SLIPS, include=None):

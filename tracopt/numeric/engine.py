@@ -137,6 +137,30 @@ def _drawbar_pull_slip_derivatives(mode: Mode, quadrature: QuadratureOptions | N
                        ["DP", "DP_s", "DP_ss"])
 
 
+def drawbar_pull_gradient(mode: Mode | str = "general",
+                          quadrature: QuadratureOptions | None = DEFAULT_QUADRATURE
+                          ) -> ca.Function:
+    """``casadi.Function`` (h, s, r, b, soil) -> ``DP``, ``DP_h``, ``DP_s`` (exact AD).
+
+    DP and its gradient in (h, s), at about 30 % of the cost of
+    :func:`drawbar_pull_derivatives`: what the branch and bound over slip needs at
+    driving slips, and a Newton step in h at a fixed slip.
+    """
+    return _drawbar_pull_gradient(Mode.of(mode), quadrature)
+
+
+@cache
+def _drawbar_pull_gradient(mode: Mode, quadrature: QuadratureOptions | None) -> ca.Function:
+    f = force_function(mode, quadrature)
+    h, s, r, b = (ca.SX.sym(x) for x in ("h", "s", "r", "b"))
+    p = ca.SX.sym("soil", len(SOIL_PARAMETERS))
+    dp = f(h, s, r, b, p)[0]
+    grad = ca.gradient(dp, ca.vertcat(h, s))
+    return ca.Function(f"tracopt_dpgrad_{mode.value}", [h, s, r, b, p],
+                       [dp, grad[0], grad[1]], ["h", "s", "r", "b", "soil"],
+                       ["DP", "DP_h", "DP_s"])
+
+
 #: kind -> (function factory (mode, quadrature), number of outputs)
 _KINDS = {
     "layout": (lambda mode, quadrature: layout_function(), 1),
@@ -144,6 +168,7 @@ _KINDS = {
     "load": (load_function, 2),
     "dp_derivatives": (drawbar_pull_derivatives, 6),
     "dp_slip_derivatives": (drawbar_pull_slip_derivatives, 3),
+    "dp_gradient": (drawbar_pull_gradient, 3),
 }
 
 
@@ -153,10 +178,11 @@ def evaluate(kind: str, sinkage, slip, radius, width, soil,
 
     Parameters
     ----------
-    kind : {"forces", "load", "dp_derivatives", "dp_slip_derivatives"}
+    kind : {"forces", "load", "dp_derivatives", "dp_slip_derivatives", "dp_gradient"}
         Outputs (DP, Fz, T, theta_f, theta_m), (Fz, dFz/dh), DP with its first and
         second derivatives in (h, s) (see :func:`drawbar_pull_derivatives`), or DP with
-        its first and second derivatives in s (:func:`drawbar_pull_slip_derivatives`).
+        its first and second derivatives in s (:func:`drawbar_pull_slip_derivatives`),
+        or DP with its gradient in (h, s) (:func:`drawbar_pull_gradient`).
     sinkage, slip, radius, width : array_like
         Broadcast together (and with ``soil``).
     soil : array_like, shape (..., len(SOIL_PARAMETERS))
@@ -216,13 +242,17 @@ def _run(kind, mode, quadrature, idx, columns, out):
     n_out = out.shape[0]
     kern = _kernel(kind, mode, quadrature)
     if kern is not None:
+        # consecutive states (all of them, when no state brakes) are taken as slices:
+        # views instead of copies, the same numbers
+        first = int(idx[0]) if idx[-1] - idx[0] == idx.size - 1 else None
         for start in range(0, idx.size, SIMD_CHUNK):
-            sel = idx[start:start + SIMD_CHUNK]
+            sel = (idx[start:start + SIMD_CHUNK] if first is None
+                   else slice(first + start, first + min(start + SIMD_CHUNK, idx.size)))
             args = [c[0] if k else c[sel] for c, k in zip(cols, const)]
             args += [params[0, j] if soil_const else params[sel, j]
                      for j in range(params.shape[1])]
             with interrupts.deferred():  # Ctrl-C raised when the kernel returns
-                out[:, sel] = kern(args, sel.size)
+                out[:, sel] = kern(args, min(SIMD_CHUNK, idx.size - start))
         return
     for start in range(0, idx.size, CHUNK):
         sel = idx[start:start + CHUNK]
