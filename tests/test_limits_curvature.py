@@ -243,3 +243,33 @@ def test_braking_grid_finds_the_dense_maximum_with_n_slip():
                      p[:, None, :])[0].max(axis=1)
     fz = np.abs(evaluate("forces", hr * r, 0.5, r, b, p)[1])
     assert np.all(res.value >= dense - 1e-9 * fz)
+
+
+def test_the_cheaper_derivative_kernels_are_the_derivatives_of_the_reference():
+    # the branch and bound evaluates (DP, DP_h, DP_s) at driving slips and (DP, DP_s,
+    # DP_ss) at braking ones, the polish (DP, DP_h, DP_s) at an end of the interval:
+    # independent check against central differences of the reference DP (steps 1e-5
+    # in h/r, 1e-4 / 1e-3 in s), at driving and braking slips
+    for k in range(4):
+        wheel, soil = CASES[k]
+        params, r, b = params_of(wheel, soil), wheel.radius, wheel.width
+        p = soil.parameter_vector()
+        hr = min(max(HR[k], 0.05), 0.9)
+        for s in (-0.6, 0.35):
+            dp, d_h, d_s = evaluate("dp_gradient", hr * r, s, r, b, p)
+            dp2, d_s2, d_ss = evaluate("dp_slip_derivatives", hr * r, s, r, b, p)
+
+            def ref(hr_, s_, params=params, r=r):
+                return reference_forces(*params, hr_ * r, s_).drawbar_pull
+
+            fz = abs(reference_forces(*params, hr * r, s).vertical_force)
+            e_h, e_s, e_ss = 1e-5, 1e-4, 1e-3
+            fd_h = (ref(hr + e_h, s) - ref(hr - e_h, s)) / (2 * e_h)  # d DP / d(h/r)
+            fd_s = (ref(hr, s + e_s) - ref(hr, s - e_s)) / (2 * e_s)
+            fd_ss = (ref(hr, s + e_ss) - 2 * ref(hr, s) + ref(hr, s - e_ss)) / e_ss**2
+            assert abs(float(dp) - ref(hr, s)) <= 1e-8 * fz
+            assert abs(float(dp2) - float(dp)) <= 1e-12 * fz
+            assert abs(float(d_h) * r - fd_h) <= 1e-5 * fz, (k, s)  # kernel: d/dh [N/m]
+            assert abs(float(d_s) - fd_s) <= 1e-5 * fz, (k, s)
+            assert abs(float(d_s2) - float(d_s)) <= 1e-10 * fz
+            assert abs(float(d_ss) - fd_ss) <= 1e-3 * fz, (k, s)

@@ -221,13 +221,15 @@ def evaluate(kind: str, sinkage, slip, radius, width, soil,
     out = np.empty((n_out, total))
     columns = (cols, const, params, soil_const)
     braking = np.flatnonzero(cols[1] < 0)  # NaN slip takes the driving branch
+    if braking.size == 0:  # every state drives: no layouts to sort out
+        _run(kind, Mode.DRIVING, quadrature, np.arange(total), columns, out)
+        return [o.reshape(shape) for o in out]
     layout = np.full(total, -1)
-    if braking.size:
-        codes = np.empty((1, total))
-        _run("layout", Mode.BRAKING, None, braking, columns, codes)
-        c = codes[0, braking]
-        # NaN states: any layout, NaN out
-        layout[braking] = np.where(np.isfinite(c), c, Layout.NOROOT.code)
+    codes = np.empty((1, total))
+    _run("layout", Mode.BRAKING, None, braking, columns, codes)
+    c = codes[0, braking]
+    # NaN states: any layout, NaN out
+    layout[braking] = np.where(np.isfinite(c), c, Layout.NOROOT.code)
     _run(kind, Mode.DRIVING, quadrature, np.flatnonzero(layout < 0), columns, out)
     for lay in Layout:
         _run(kind, Mode.for_layout(lay), quadrature, np.flatnonzero(layout == lay.code), columns, out)
