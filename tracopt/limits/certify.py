@@ -5,7 +5,8 @@ the accurate model when
 
 * above: DP(h* + tol, s) < 0 for every slip of the interval, proven by the branch and
   bound of :func:`tracopt.limits.slip.maximise_over_slip` with threshold 0 (started
-  from the grid of :data:`tracopt.limits.slip.GRID_SLIPS` slips and the worst slip);
+  from the ends of the interval, s = 0 inside it and the worst slip,
+  :data:`CERTIFY_SLIPS`);
 * below: DP(h* - tol, s*) >= 0 at the reported worst slip s*, a witness.
 
 Between them max_s DP changes sign within tol of h*. That it does not become positive

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..common import interrupts
 from ..common.errors import InputError
 from ..common.progress import Progress
 from .failures import CHUNK_ERRORS, failure_text
@@ -166,7 +167,12 @@ def _run_local(task, spec, bounds, todo, workers, warm, done, fail):
     pool = process_pool(workers, warm)
     broken = []
     try:
-        futures = {pool.submit(task, spec, *bounds[i]): i for i in todo}
+        # the submits start the worker processes: a signal while one starts (its start
+        # waits for the forkserver, seconds on a loaded machine) would leave that
+        # process unregistered, running on after the sweep stopped; so the signal is
+        # raised once the submits returned, and the pool then stops every worker
+        with interrupts.deferred():
+            futures = {pool.submit(task, spec, *bounds[i]): i for i in todo}
         for f in cf.as_completed(futures):
             i = futures[f]
             try:
@@ -184,7 +190,9 @@ def _run_local(task, spec, bounds, todo, workers, warm, done, fail):
     for i in sorted(broken):  # alone, in a fresh pool each time one breaks
         pool = process_pool(1, warm)
         try:
-            arrays = pool.submit(task, spec, *bounds[i]).result()
+            with interrupts.deferred():  # (as above)
+                future = pool.submit(task, spec, *bounds[i])
+            arrays = future.result()
         except cf.process.BrokenProcessPool:
             fail(i, "WorkerDied: the worker process running this chunk died "
                     "(also when it was run alone)")
