@@ -20,8 +20,8 @@ test: setup
 # the longest validation (100 random wheels against a brute force, ~40 min without the
 # reference cache) runs last, so that a time budget (.ci/run) stops it rather than the rest
 test-slow: setup
-	$(PY) -m pytest -m slow --ignore=tests/test_limits_random.py
-	$(PY) -m pytest -m slow tests/test_limits_random.py
+	$(PY) -m pytest -rs -m slow --ignore=tests/test_limits_random.py
+	$(PY) -m pytest -rs -m slow tests/test_limits_random.py
 
 # the slow property tests with fresh random examples (hunting for hostile inputs)
 test-explore: setup
