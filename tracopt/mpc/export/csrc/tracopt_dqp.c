@@ -14,6 +14,11 @@
 #define NW TRACOPT_MPC_NW
 #define BIG TRACOPT_DQP_INFINITY
 #define MAXN (NM > NW ? NM : NW)
+/* the interior point's cold start (slacks at least SLACK0, multipliers 1) and fraction to
+ * the boundary: 5 iterations a step in the stuck-risk and force-step loops, 6 (14 at
+ * the soil switch) in soil-change, against 6, 6, 7 (18) with 1 and 0.995 (tol 1e-6) */
+#define SLACK0 0.5
+#define FRACTION 0.9995
 
 enum { STATE = 0, TORQUE = 1, SLACK = 2 };
 enum { DENSE = 0, SHORT = 1, BOUND = 2 };
@@ -285,6 +290,8 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
       q->H[i][j] += h;
     }
   }
+  for (i = 0; i < NU; ++i)  /* the upper triangle of H */
+    for (j = i + 1; j < NU; ++j) q->H[i][j] = q->H[j][i];
   for (j = 0; j < NE; ++j) {
     q->He[j] = q->he_idx[j] >= 0 ? Px[q->he_idx[j]] : 0;
     q->ge[j] = qv[tracopt_mpc_e_index[j]];
@@ -313,7 +320,7 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
         }
       }
       if (q->g_row[gr][0] == ri) {  /* the group's C */
-        for (j = 0; j < hi; ++j) q->CT[j][gr] = y[j];
+        for (j = 0; j < hi; ++j) q->CT[j][gr] = q->Cg[gr][j] = y[j];
         q->row_sign[ri] = 1.0;
       } else {  /* a second row: the same C up to the sign */
         double sg = 0, scale = 0;
@@ -344,14 +351,15 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
   return TRACOPT_DQP_SOLVED;
 }
 
-/* acc[j] += sum_g CT[j][g] v[g] (sign -1: -=) */
-static void ct_times(const tracopt_dqp *q, const double *v, double *acc, double sign) {
+/* acc[j] += sum_g C_g[j] v[g] (sign -1: -=); by the rows of the groups (axpy, the
+ * compiler vectorises it), C_g[j] = 0 for j >= g_hi[g] */
+static void ct_times(const tracopt_dqp *q, const double *v, double *restrict acc,
+                     double sign) {
   int j, g;
-  for (j = 0; j < NU; ++j) {
-    const double *row = q->CT[j];
-    double s = 0;
-    for (g = q->gstart[j]; g < q->ng; ++g) s += row[g] * v[g];
-    acc[j] += sign * s;
+  for (g = 0; g < q->ng; ++g) {
+    const double *restrict row = q->Cg[g], t = sign * v[g];
+    const int hi = q->g_hi[g];
+    for (j = 0; j < hi; ++j) acc[j] += t * row[j];
   }
 }
 
@@ -365,37 +373,57 @@ static void c_times(const tracopt_dqp *q, const double *y, double *out) {
   }
 }
 
-/* Cholesky in place (lower triangle), inverse pivots in dinv; 0 ok, 1 not pos. definite */
-static int cholesky(double S[NU][NU], double *dinv) {
-  int i, j, k;
-  for (j = 0; j < NU; ++j) {
-    double *Sj = S[j], d = Sj[j];
-    for (k = 0; k < j; ++k) d -= Sj[k] * Sj[k];
-    if (!(d > 0)) return 1;
-    d = sqrt(d);
-    Sj[j] = d;
-    dinv[j] = 1.0 / d;
-    for (i = j + 1; i < NU; ++i) {
-      double *Si = S[i], v = Si[j];
-      for (k = 0; k < j; ++k) v -= Si[k] * Sj[k];
-      Si[j] = v * dinv[j];
-    }
-  }
+/* pivot k of the Cholesky factorisation: R[k][k] = sqrt(S[k][k]), the rest of row k
+ * scaled; 0 ok, 1 not positive definite */
+static int chol_pivot(double *Sk, int k, double *dinv) {
+  int i;
+  double d = Sk[k], inv;
+  if (!(d > 0)) return 1;
+  d = sqrt(d);
+  inv = 1.0 / d;
+  Sk[k] = d;
+  dinv[k] = inv;
+  for (i = k + 1; i < NU; ++i) Sk[i] *= inv;
   return 0;
 }
 
+/* Cholesky S = R'R in place, R upper triangular (S and R in the upper triangle, by
+ * rows): right-looking, two pivots at a time (rank-two updates, axpys along the rows);
+ * inverse pivots in dinv. 0 ok, 1 not positive definite */
+static int cholesky(double S[NU][NU], double *dinv) {
+  int i, j, k;
+  for (k = 0; k + 1 < NU; k += 2) {
+    double *restrict S0 = S[k], *restrict S1 = S[k + 1];
+    if (chol_pivot(S0, k, dinv)) return 1;
+    for (i = k + 1; i < NU; ++i) S1[i] -= S0[k + 1] * S0[i];
+    if (chol_pivot(S1, k + 1, dinv)) return 1;
+    for (j = k + 2; j < NU; ++j) {
+      double *restrict Sj = S[j];
+      const double t0 = S0[j], t1 = S1[j];
+      for (i = j; i < NU; ++i) Sj[i] -= t0 * S0[i] + t1 * S1[i];
+    }
+  }
+  if (k < NU && chol_pivot(S[k], k, dinv)) return 1;
+  return 0;
+}
+
+/* x := (R'R)^-1 x with the factor of cholesky */
 static void chol_solve(const tracopt_dqp *q, double *x) {
   int i, k;
-  for (i = 0; i < NU; ++i) {
-    const double *Li = q->L[i];
-    double v = x[i];
-    for (k = 0; k < i; ++k) v -= Li[k] * x[k];
-    x[i] = v * q->Ldiag_inv[i];
+  for (k = 0; k < NU; ++k) {  /* R'y = x: by columns of R' (axpy) */
+    const double *Rk = q->L[k], v = x[k] * q->Ldiag_inv[k];
+    x[k] = v;
+    for (i = k + 1; i < NU; ++i) x[i] -= v * Rk[i];
   }
-  for (i = NU - 1; i >= 0; --i) {
-    double v = x[i];
-    for (k = i + 1; k < NU; ++k) v -= q->L[k][i] * x[k];
-    x[i] = v * q->Ldiag_inv[i];
+  for (k = NU - 1; k >= 0; --k) {  /* R x = y: rows of R, two partial sums */
+    const double *Rk = q->L[k];
+    double s0 = x[k], s1 = 0;
+    for (i = k + 1; i + 1 < NU; i += 2) {
+      s0 -= Rk[i] * x[i];
+      s1 -= Rk[i + 1] * x[i + 1];
+    }
+    if (i < NU) s0 -= Rk[i] * x[i];
+    x[k] = (s0 + s1) * q->Ldiag_inv[k];
   }
 }
 
@@ -426,7 +454,7 @@ static double direction(tracopt_dqp *q, double amax) {
   }
   for (g = 0; g < ng; ++g) {  /* the slack block eliminated */
     const int js = q->g_slack[g];
-    if (js >= 0) q->gv[g] += q->ga12[g] * q->be[js] / q->D[js];
+    if (js >= 0) q->gv[g] += q->ga12[g] * q->be[js] * q->Dinv[js];
   }
   ct_times(q, q->gv, bu, -1.0);
   memcpy(q->dzu, bu, sizeof bu);
@@ -434,7 +462,7 @@ static double direction(tracopt_dqp *q, double amax) {
   c_times(q, q->dzu, q->gv);  /* C_g dzu */
   for (j = 0; j < NE; ++j) {
     const int gr = q->slack_group[j];
-    q->dze[j] = (q->be[j] - (gr >= 0 ? q->ga12[gr] * q->gv[gr] : 0)) / q->D[j];
+    q->dze[j] = (q->be[j] - (gr >= 0 ? q->ga12[gr] * q->gv[gr] : 0)) * q->Dinv[j];
   }
   for (k = 0; k < q->n_dense; ++k) {
     i = q->dense[k];
@@ -472,7 +500,7 @@ static double direction(tracopt_dqp *q, double amax) {
 static void newton_matrix(tracopt_dqp *q) {
   int i, j, k, g, a, b;
   const int ng = q->ng;
-  double tmp[NI], w[NI];
+  double w[NI];
   for (i = 0; i < NI; ++i) {
     q->isu[i] = 1.0 / q->su[i];
     w[i] = q->lu[i] * q->isu[i];
@@ -502,22 +530,29 @@ static void newton_matrix(tracopt_dqp *q) {
       q->gcoef[g] = ((w1 + w2) * dr + w1 * w2 * (c1 - c2) * (c1 - c2)) / q->D[js];
     }
   }
-  for (a = 0; a < NU; ++a) {  /* the Gram sum, four partial sums for the pipeline */
-    const int g0 = q->gstart[a];
-    const double *ca = q->CT[a];
-    double *La = q->L[a];
-    for (g = g0; g < ng; ++g) tmp[g] = q->gcoef[g] * ca[g];
-    for (b = 0; b <= a; ++b) {
-      const double *cb = q->CT[b];
-      double s0 = q->H[a][b], s1 = 0, s2 = 0, s3 = 0;
-      for (g = g0; g + 3 < ng; g += 4) {
-        s0 += tmp[g] * cb[g];
-        s1 += tmp[g + 1] * cb[g + 1];
-        s2 += tmp[g + 2] * cb[g + 2];
-        s3 += tmp[g + 3] * cb[g + 3];
-      }
-      for (; g < ng; ++g) s0 += tmp[g] * cb[g];
-      La[b] = (s0 + s1) + (s2 + s3);
+  for (j = 0; j < NE; ++j) q->Dinv[j] = 1.0 / q->D[j];
+  memcpy(q->L, q->H, sizeof q->L);  /* upper triangle used */
+  /* + coef_g C_g C_g', four groups at a time (rank-four updates of the rows): the
+   * groups are sorted by hi and C_g[j] = 0 for j >= hi_g, so the last one's hi serves */
+  for (g = 0; g + 3 < ng; g += 4) {
+    const int hi = q->g_hi[g + 3];
+    const double *restrict c0 = q->Cg[g], *restrict c1 = q->Cg[g + 1];
+    const double *restrict c2 = q->Cg[g + 2], *restrict c3 = q->Cg[g + 3];
+    const double k0 = q->gcoef[g], k1 = q->gcoef[g + 1], k2 = q->gcoef[g + 2];
+    const double k3 = q->gcoef[g + 3];
+    for (b = 0; b < hi; ++b) {
+      double *restrict Lb = q->L[b];
+      const double t0 = k0 * c0[b], t1 = k1 * c1[b], t2 = k2 * c2[b], t3 = k3 * c3[b];
+      for (a = b; a < hi; ++a) Lb[a] += (t0 * c0[a] + t1 * c1[a]) + (t2 * c2[a] + t3 * c3[a]);
+    }
+  }
+  for (; g < ng; ++g) {
+    const int hi = q->g_hi[g];
+    const double *restrict c0 = q->Cg[g], k0 = q->gcoef[g];
+    for (b = 0; b < hi; ++b) {
+      double *restrict Lb = q->L[b];
+      const double t0 = k0 * c0[b];
+      for (a = b; a < hi; ++a) Lb[a] += t0 * c0[a];
     }
   }
   for (k = 0; k < q->n_short; ++k) {
@@ -525,8 +560,8 @@ static void newton_matrix(tracopt_dqp *q) {
     const double c0 = q->sc[r][0], c1 = q->sc[r][1];
     q->L[j0][j0] += w[r] * c0 * c0;
     q->L[j1][j1] += w[r] * c1 * c1;
-    if (j0 > j1) q->L[j0][j1] += w[r] * c0 * c1;
-    else if (j1 > j0) q->L[j1][j0] += w[r] * c0 * c1;
+    if (j0 < j1) q->L[j0][j1] += w[r] * c0 * c1;
+    else if (j1 < j0) q->L[j1][j0] += w[r] * c0 * c1;
   }
 }
 
@@ -538,12 +573,12 @@ int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
   memset(q->zu, 0, sizeof q->zu);
   memset(q->ze, 0, sizeof q->ze);
   memset(q->cy, 0, sizeof q->cy);
-  for (i = 0; i < NI; ++i) {  /* at y = 0: the bound gap, at least 1; missing sides 1, 0 */
-    q->su[i] = q->hu[i] > 0 && q->bu[i] > 1 ? q->bu[i] : 1;
+  for (i = 0; i < NI; ++i) {  /* at y = 0: the gap, at least SLACK0; missing sides SLACK0, 0 */
+    q->su[i] = q->hu[i] > 0 && q->bu[i] > SLACK0 ? q->bu[i] : SLACK0;
     q->lu[i] = q->hu[i];
   }
   for (k = 0; k < nl; ++k) {
-    q->sl[k] = q->bl[k] > 1 ? q->bl[k] : 1;
+    q->sl[k] = q->bl[k] > SLACK0 ? q->bl[k] : SLACK0;
     q->ll[k] = 1;
   }
   q->status = TRACOPT_DQP_MAX_ITER;
@@ -567,11 +602,10 @@ int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
       lr[r] -= q->ll[k];
     }
     mu *= inv_n;
-    for (i = 0; i < NU; ++i) {  /* g + H zu, H symmetric from its lower triangle */
-      double v = q->g[i];
-      for (j = 0; j <= i; ++j) v += q->H[i][j] * q->zu[j];
-      for (j = i + 1; j < NU; ++j) v += q->H[j][i] * q->zu[j];
-      q->rd_u[i] = v;
+    memcpy(q->rd_u, q->g, sizeof q->rd_u);  /* g + H zu (axpys along the rows of H) */
+    for (j = 0; j < NU; ++j) {
+      const double *Hj = q->H[j], t = q->zu[j];
+      for (i = 0; i < NU; ++i) q->rd_u[i] += t * Hj[i];
     }
     for (j = 0; j < NE; ++j) q->rd_e[j] = q->ge[j] + q->He[j] * q->ze[j];
     for (k = 0; k < q->n_slacked; ++k) {
@@ -617,7 +651,7 @@ int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
       q->rcu[i] = q->hu[i] * (q->su[i] * q->lu[i] + q->dsu[i] * q->dlu[i] - sigma * mu);
     for (k = 0; k < nl; ++k)
       q->rcl[k] = q->sl[k] * q->ll[k] + q->dsl[k] * q->dll[k] - sigma * mu;
-    alpha = 0.995 * direction(q, 1.0 / 0.995);
+    alpha = FRACTION * direction(q, 1.0 / FRACTION);
     if (alpha > 1) alpha = 1;
     for (i = 0; i < NU; ++i) q->zu[i] += alpha * q->dzu[i];
     for (j = 0; j < NE; ++j) q->ze[j] += alpha * q->dze[j];

@@ -26,14 +26,15 @@
  *
  * Interior point. Mehrotra's predictor-corrector method on the condensed QP: each side
  * (upper, lower) of a row gets a slack s >= 0 and a multiplier lambda >= 0; cold start
- * at z_U = z_E = 0 (the linearisation point), s = max(1, bound gap), lambda = 1; one
- * common step length with fraction to the boundary 0.995. Each iteration eliminates the
+ * at z_U = z_E = 0 (the linearisation point), s = max(0.5, bound gap), lambda = 1; one
+ * common step length with fraction to the boundary 0.9995. Each iteration eliminates the
  * QP's slack variables z_E (their block of the Newton matrix is diagonal; the rows of a
  * group enter the Schur complement as one rank-one term whose coefficient is formed
  * without cancellation), factors the TRACOPT_MPC_N x TRACOPT_MPC_N Schur complement by
- * Cholesky and solves twice (predictor, corrector). It stops when the dual and primal
- * residuals (infinity norms) and the complementarity mu are all <= tol, in the scaled
- * units of z. The iteration cap max_iter is deterministic.
+ * Cholesky once an iteration (the factor serves the predictor and the corrector solve).
+ * It stops when the dual and primal residuals (infinity norms) and the complementarity
+ * mu are all <= tol, in the scaled units of z. The iteration cap max_iter is
+ * deterministic.
  *
  * The structure (which variables are states, the patterns of P and M) is checked once
  * by tracopt_dqp_init; the numbers change every step. The caller owns the tracopt_dqp
@@ -88,9 +89,10 @@ typedef struct {
   /* condensed QP, per step */
   double T[TRACOPT_DQP_NX][TRACOPT_DQP_NU], s[TRACOPT_DQP_NX];
   double TT[TRACOPT_DQP_NU][TRACOPT_DQP_NX], YT[TRACOPT_DQP_NU][TRACOPT_DQP_NX];
-  double H[TRACOPT_DQP_NU][TRACOPT_DQP_NU], g[TRACOPT_DQP_NU];  /* H: lower triangle */
+  double H[TRACOPT_DQP_NU][TRACOPT_DQP_NU], g[TRACOPT_DQP_NU];  /* H: both triangles */
   double He[TRACOPT_DQP_NE], ge[TRACOPT_DQP_NE];
   double CT[TRACOPT_DQP_NU][TRACOPT_DQP_NI];  /* C of the groups, by columns */
+  double Cg[TRACOPT_DQP_NI][TRACOPT_DQP_NU];  /* the same by rows (Cg[g][j] = CT[j][g]) */
   double row_sign[TRACOPT_DQP_NI], ce[TRACOPT_DQP_NI], sc[TRACOPT_DQP_NI][2];
   /* the sides of the rows: C_r y + su = bu (upper side, every row; a missing one has
    * mask hu = 0 and stays at su = 1, lu = 0), -C_r y + sl = bl (lower sides, only the
@@ -108,8 +110,9 @@ typedef struct {
   double isu[TRACOPT_DQP_NI], isl[TRACOPT_DQP_NI];
   double cy[TRACOPT_DQP_NI], cdy[TRACOPT_DQP_NI], psi[TRACOPT_DQP_NI];
   double gv[TRACOPT_DQP_NI], gcoef[TRACOPT_DQP_NI], ga12[TRACOPT_DQP_NI];
+  /* the Newton matrix, then its Cholesky factor R (R'R, R[i][j] for j >= i) */
   double L[TRACOPT_DQP_NU][TRACOPT_DQP_NU], Ldiag_inv[TRACOPT_DQP_NU];
-  double D[TRACOPT_DQP_NE], rd_u[TRACOPT_DQP_NU], rd_e[TRACOPT_DQP_NE];
+  double D[TRACOPT_DQP_NE], Dinv[TRACOPT_DQP_NE], rd_u[TRACOPT_DQP_NU], rd_e[TRACOPT_DQP_NE];
   double dzu[TRACOPT_DQP_NU], dze[TRACOPT_DQP_NE], be[TRACOPT_DQP_NE];
   /* result */
   double z[TRACOPT_MPC_NW];               /* the solution of the sparse QP */
