@@ -21,7 +21,7 @@ from tracopt.common.errors import InputError
 from tracopt.mpc import CController, OCPSettings, Scenario, export_c, simulate
 from tracopt.mpc.ccontroller import BuildError, build_tools
 from tracopt.mpc.export import DEFAULT_CFLAGS, project
-from tracopt.mpc.layout import initial_guess, shift
+from tracopt.mpc.layout import initial_guess, layout, shift
 from tracopt.mpc.rti import RTI
 from tracopt.mpc.simulate import sinkage_limit
 from tracopt.mpc.step import fallback_torque
@@ -248,6 +248,30 @@ def test_first_torque_equals_the_python_rti(controller):
         got = c.step(x, u_prev, 0.1, 3.0, LUNAR, BOUND, guess=w_bar)
         assert ref.success and got.success, (ref.status, got.status)
         assert abs(got.torque - ref.torque) <= 1e-6, (got.torque, ref.torque)
+
+
+def test_whole_plan_with_active_bound_rows_equals_osqp(controller):
+    # the interior point's whole solution, not only the first torque, where bound rows
+    # are active: sinkage rows at their bound (positive slacks: a tight bound, a fast
+    # reference) and torques at their lower bound (a deep wheel, a low reference). C at
+    # tol 1e-9 against OSQP at 1e-10, polished (an independent solver): every torque
+    # and slack within 1e-6
+    lay = layout(TABLE)
+    c = CController(TABLE, tol=1e-9)
+    active = {"slack": 0, "torque at 0": 0}
+    for x, u_prev, v_ref, bound in (([0.1, 1.45, 0.028], 15.0, 0.1, BOUND),
+                                    ([0.1, 1.45, 0.028], 15.0, 0.3, 0.3),
+                                    ([0.02, 1.9, 0.035], 0.5, 0.4, 0.36)):
+        w_bar = initial_guess(TABLE, x, u_prev)
+        ref = RTI(TABLE, osqp_options=TIGHT).step(x, u_prev, v_ref, 3.0, LUNAR, bound,
+                                                    guess=w_bar)
+        got = c.step(x, u_prev, v_ref, 3.0, LUNAR, bound, guess=w_bar)
+        assert ref.success and got.success, (ref.status, got.status)
+        active["slack"] += int((ref.plan[lay.e] > 1e-6).sum())
+        active["torque at 0"] += int((ref.plan[lay.u] < 1e-6).sum())
+        np.testing.assert_allclose(got.plan[lay.u], ref.plan[lay.u], rtol=0, atol=1e-6)
+        np.testing.assert_allclose(got.plan[lay.e], ref.plan[lay.e], rtol=0, atol=1e-6)
+    assert active["slack"] > 0 and active["torque at 0"] > 0, active
 
 
 def test_iteration_cap_returns_its_status_and_the_fallback(controller):

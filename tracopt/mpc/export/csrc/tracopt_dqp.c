@@ -23,6 +23,19 @@
 enum { STATE = 0, TORQUE = 1, SLACK = 2 };
 enum { DENSE = 0, SHORT = 1, BOUND = 2 };
 
+/* sum_{k0 <= k < n} a[k] b[k], in two partial sums (lanes of one vector: the
+ * compiler vectorises it without reassociating) */
+static double dot(const double *a, const double *b, int k0, int n) {
+  double s[2] = {0, 0};
+  int k;
+  for (k = k0; k + 1 < n; k += 2) {
+    s[0] += a[k] * b[k];
+    s[1] += a[k + 1] * b[k + 1];
+  }
+  if (k < n) s[0] += a[k] * b[k];
+  return s[0] + s[1];
+}
+
 static int kinds_and_rows(tracopt_dqp *q) {
   int i, r, k, c, cnt[MAXN];
   for (i = 0; i < NW; ++i) q->kind[i] = -1;
@@ -280,15 +293,8 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
   for (i = 0; i < NU; ++i) {
     const int k0 = q->xstart[i];
     const double *ti = q->TT[i];
-    double gi = 0;
-    for (k = k0; k < NX; ++k) gi += ti[k] * tx[k];
-    q->g[i] += gi;
-    for (j = 0; j <= i; ++j) {
-      const double *yj = q->YT[j];
-      double h = 0;
-      for (k = k0; k < NX; ++k) h += ti[k] * yj[k];
-      q->H[i][j] += h;
-    }
+    q->g[i] += dot(ti, tx, k0, NX);
+    for (j = 0; j <= i; ++j) q->H[i][j] += dot(ti, q->YT[j], k0, NX);
   }
   for (i = 0; i < NU; ++i)  /* the upper triangle of H */
     for (j = i + 1; j < NU; ++j) q->H[i][j] = q->H[j][i];
@@ -352,11 +358,19 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
 }
 
 /* acc[j] += sum_g C_g[j] v[g] (sign -1: -=); by the rows of the groups (axpy, the
- * compiler vectorises it), C_g[j] = 0 for j >= g_hi[g] */
+ * compiler vectorises it), C_g[j] = 0 for j >= g_hi[g] (zeros from init) */
 static void ct_times(const tracopt_dqp *q, const double *v, double *restrict acc,
                      double sign) {
   int j, g;
-  for (g = 0; g < q->ng; ++g) {
+  for (g = 0; g + 3 < q->ng; g += 4) {  /* four groups a pass (sorted by hi) */
+    const double *restrict c0 = q->Cg[g], *restrict c1 = q->Cg[g + 1];
+    const double *restrict c2 = q->Cg[g + 2], *restrict c3 = q->Cg[g + 3];
+    const double t0 = sign * v[g], t1 = sign * v[g + 1], t2 = sign * v[g + 2];
+    const double t3 = sign * v[g + 3];
+    const int hi = q->g_hi[g + 3];
+    for (j = 0; j < hi; ++j) acc[j] += (t0 * c0[j] + t1 * c1[j]) + (t2 * c2[j] + t3 * c3[j]);
+  }
+  for (; g < q->ng; ++g) {
     const double *restrict row = q->Cg[g], t = sign * v[g];
     const int hi = q->g_hi[g];
     for (j = 0; j < hi; ++j) acc[j] += t * row[j];
@@ -415,16 +429,8 @@ static void chol_solve(const tracopt_dqp *q, double *x) {
     x[k] = v;
     for (i = k + 1; i < NU; ++i) x[i] -= v * Rk[i];
   }
-  for (k = NU - 1; k >= 0; --k) {  /* R x = y: rows of R, two partial sums */
-    const double *Rk = q->L[k];
-    double s0 = x[k], s1 = 0;
-    for (i = k + 1; i + 1 < NU; i += 2) {
-      s0 -= Rk[i] * x[i];
-      s1 -= Rk[i + 1] * x[i + 1];
-    }
-    if (i < NU) s0 -= Rk[i] * x[i];
-    x[k] = (s0 + s1) * q->Ldiag_inv[k];
-  }
+  for (k = NU - 1; k >= 0; --k)  /* R x = y: by rows of R */
+    x[k] = (x[k] - dot(q->L[k], x, k + 1, NU)) * q->Ldiag_inv[k];
 }
 
 /* Newton direction for the complementarity residuals rcu, rcl (set by the caller); the
@@ -441,10 +447,12 @@ static double direction(tracopt_dqp *q, double amax) {
     i = q->slacked[k];
     q->be[q->row_slack[i]] -= q->ce[i] * q->psi[i];
   }
-  for (g = 0; g < ng; ++g) q->gv[g] = 0;
-  for (k = 0; k < q->n_dense; ++k) {
-    i = q->dense[k];
-    q->gv[q->row_group[i]] += q->row_sign[i] * q->psi[i];
+  for (g = 0; g < ng; ++g) {  /* the rows of the group, the slack block eliminated */
+    const int r1 = q->g_row[g][0], r2 = q->g_row[g][1], js = q->g_slack[g];
+    double v = q->row_sign[r1] * q->psi[r1];
+    if (r2 >= 0) v += q->row_sign[r2] * q->psi[r2];
+    if (js >= 0) v += q->ga12[g] * q->be[js] * q->Dinv[js];
+    q->gv[g] = v;
   }
   for (j = 0; j < NU; ++j) bu[j] = -q->rd_u[j];
   for (k = 0; k < q->n_short; ++k) {
@@ -452,21 +460,18 @@ static double direction(tracopt_dqp *q, double amax) {
     bu[q->sj[i][0]] -= q->sc[i][0] * q->psi[i];
     bu[q->sj[i][1]] -= q->sc[i][1] * q->psi[i];
   }
-  for (g = 0; g < ng; ++g) {  /* the slack block eliminated */
-    const int js = q->g_slack[g];
-    if (js >= 0) q->gv[g] += q->ga12[g] * q->be[js] * q->Dinv[js];
-  }
   ct_times(q, q->gv, bu, -1.0);
+  chol_solve(q, bu);
   memcpy(q->dzu, bu, sizeof bu);
-  chol_solve(q, q->dzu);
   c_times(q, q->dzu, q->gv);  /* C_g dzu */
   for (j = 0; j < NE; ++j) {
     const int gr = q->slack_group[j];
     q->dze[j] = (q->be[j] - (gr >= 0 ? q->ga12[gr] * q->gv[gr] : 0)) * q->Dinv[j];
   }
-  for (k = 0; k < q->n_dense; ++k) {
-    i = q->dense[k];
-    q->cdy[i] = q->row_sign[i] * q->gv[q->row_group[i]];
+  for (g = 0; g < ng; ++g) {
+    const int r1 = q->g_row[g][0], r2 = q->g_row[g][1];
+    q->cdy[r1] = q->row_sign[r1] * q->gv[g];
+    if (r2 >= 0) q->cdy[r2] = q->row_sign[r2] * q->gv[g];
   }
   for (k = 0; k < q->n_short; ++k) {
     i = q->shortr[k];
