@@ -377,13 +377,22 @@ static void ct_times(const tracopt_dqp *q, const double *v, double *restrict acc
   }
 }
 
-/* out[g] = sum_j CT[j][g] y[j] */
-static void c_times(const tracopt_dqp *q, const double *y, double *out) {
+/* out[g] = sum_j CT[j][g] y[j]; four columns j a pass (CT[j][g] = 0 for g < gstart[j],
+ * zeros from init) */
+static void c_times(const tracopt_dqp *q, const double *y, double *restrict out) {
   int j, g;
-  for (g = 0; g < q->ng; ++g) out[g] = 0;
-  for (j = 0; j < NU; ++j) {
-    const double *row = q->CT[j], yj = y[j];
-    for (g = q->gstart[j]; g < q->ng; ++g) out[g] += row[g] * yj;
+  const int ng = q->ng;
+  for (g = 0; g < ng; ++g) out[g] = 0;
+  for (j = 0; j + 3 < NU; j += 4) {
+    const double *restrict c0 = q->CT[j], *restrict c1 = q->CT[j + 1];
+    const double *restrict c2 = q->CT[j + 2], *restrict c3 = q->CT[j + 3];
+    const double y0 = y[j], y1 = y[j + 1], y2 = y[j + 2], y3 = y[j + 3];
+    for (g = q->gstart[j]; g < ng; ++g)
+      out[g] += (c0[g] * y0 + c1[g] * y1) + (c2[g] * y2 + c3[g] * y3);
+  }
+  for (; j < NU; ++j) {
+    const double *restrict row = q->CT[j], yj = y[j];
+    for (g = q->gstart[j]; g < ng; ++g) out[g] += row[g] * yj;
   }
 }
 
