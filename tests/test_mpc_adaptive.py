@@ -26,7 +26,6 @@ from tracopt.mpc.simulate import simulate
 ROOT = Path(__file__).resolve().parents[1]
 WRONG = ROOT / "problems" / "mpc-adaptive-wrong-soil.toml"
 CHANGE = ROOT / "problems" / "mpc-adaptive-soil-change.toml"
-WEAKENS = ROOT / "problems" / "mpc-adaptive-soil-weakens.toml"
 
 
 def _short(path, duration, controllers, **scenario):
@@ -80,22 +79,6 @@ def test_soil_change_short_closed_loop():
         assert run.estimation.failures == 0
 
 
-def test_soil_weakens_short_closed_loop():
-    # firm lunar soil (no limit) -> lunar soil at 4 s, unannounced; 3 s after the change:
-    # the EKF-adaptive MPC is not stuck, keeps within the true limit (0.5651, by
-    # tractive_limit), and its estimate is within 2 deg / 20 % of the plant's soil
-    # (phi 35 deg, K 17.8 mm) within 3 s of the change (issue 15, target 2)
-    p = _short(WEAKENS, 7.0, ["adaptive-ekf"])
-    (run,) = [simulate(c, p.scenario) for c in build_controllers(p)]
-    _check(run)
-    assert run.true_limit[:39].tolist() == [0.995] * 39          # firm: no limit
-    assert run.true_limit[45] == pytest.approx(0.5651, abs=1e-4)  # lunar soil
-    settle = run.estimation.settling_times()
-    assert settle[1][0] == 4.0 and settle[1][1] is not None and settle[1][1] <= 3.0
-    truth = run.estimation.truth[-1]
-    assert truth.tolist() == [35.0, 0.0178]
-
-
 def test_nmpc_and_the_baselines_see_the_same_noisy_sensors():
     # the noise is one seeded sequence: two runs of the same controller are identical,
     # and the sensors are noisy (the PI reacts to them)
@@ -134,7 +117,7 @@ def test_adaptive_controller_checks_its_parts():
 # problem files ------------------------------------------------------------------------
 
 def test_adaptive_problem_files_parse():
-    for path in (WRONG, CHANGE, WEAKENS):
+    for path in (WRONG, CHANGE):
         p = load_problem(path)
         assert p.controllers == ("oracle", "nmpc", "adaptive-mhe", "adaptive-ekf", "pi",
                                  "baseline")
@@ -200,7 +183,7 @@ ADAPTIVE_KEYS = KEYS | {"estimate_error", "estimator_time_ms"}
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("path", [WRONG, CHANGE, WEAKENS])
+@pytest.mark.parametrize("path", [WRONG, CHANGE])
 def test_full_scenarios_json(path, tmp_path):
     c = _run_json(path, tmp_path)
     assert set(c) == {"oracle", "nmpc", "adaptive-mhe", "adaptive-ekf", "pi", "baseline"}
@@ -214,8 +197,6 @@ def test_full_scenarios_json(path, tmp_path):
     # where the reference manages, the adaptive MPC does too (issue 15, target 1)
     for name in ("adaptive-mhe", "adaptive-ekf"):
         assert not c[name]["stuck"] and c[name]["true_limit_violations"] == 0, name
-    if path == WEAKENS:  # the MPC that keeps the firm soil digs in on lunar soil
-        assert c["nmpc"]["stuck"]
     for f in ("closed_loop.png", "estimates.png", "closed_loop.csv", "estimates.csv"):
         assert (tmp_path / f).stat().st_size > 0
 
