@@ -86,6 +86,13 @@ def _load_function(mode: Mode, quadrature: QuadratureOptions | None) -> ca.Funct
                        ["h", "s", "r", "b", "soil"], ["Fz", "dFz_dh"])
 
 
+def _drawbar_pull_symbols(mode: Mode, quadrature: QuadratureOptions | None) -> tuple:
+    """Symbols (h, s, r, b, soil) and DP of them: what the DP-derivative kernels share."""
+    h, s, r, b = (ca.SX.sym(x) for x in ("h", "s", "r", "b"))
+    p = ca.SX.sym("soil", len(SOIL_PARAMETERS))
+    return h, s, r, b, p, force_function(mode, quadrature)(h, s, r, b, p)[0]
+
+
 def drawbar_pull_derivatives(mode: Mode | str = "general",
                              quadrature: QuadratureOptions | None = DEFAULT_QUADRATURE
                              ) -> ca.Function:
@@ -100,10 +107,7 @@ def drawbar_pull_derivatives(mode: Mode | str = "general",
 @cache
 def _drawbar_pull_derivatives(mode: Mode, quadrature: QuadratureOptions | None
                               ) -> ca.Function:
-    f = force_function(mode, quadrature)
-    h, s, r, b = (ca.SX.sym(x) for x in ("h", "s", "r", "b"))
-    p = ca.SX.sym("soil", len(SOIL_PARAMETERS))
-    dp = f(h, s, r, b, p)[0]
+    h, s, r, b, p, dp = _drawbar_pull_symbols(mode, quadrature)
     hs = ca.vertcat(h, s)
     grad = ca.gradient(dp, hs)
     hess = ca.jacobian(grad, hs)
@@ -127,10 +131,7 @@ def drawbar_pull_slip_derivatives(mode: Mode | str = "general",
 @cache
 def _drawbar_pull_slip_derivatives(mode: Mode, quadrature: QuadratureOptions | None
                                    ) -> ca.Function:
-    f = force_function(mode, quadrature)
-    h, s, r, b = (ca.SX.sym(x) for x in ("h", "s", "r", "b"))
-    p = ca.SX.sym("soil", len(SOIL_PARAMETERS))
-    dp = f(h, s, r, b, p)[0]
+    h, s, r, b, p, dp = _drawbar_pull_symbols(mode, quadrature)
     d_s = ca.gradient(dp, s)
     return ca.Function(f"tracopt_dpslip_{mode.value}", [h, s, r, b, p],
                        [dp, d_s, ca.jacobian(d_s, s)], ["h", "s", "r", "b", "soil"],
@@ -151,10 +152,7 @@ def drawbar_pull_gradient(mode: Mode | str = "general",
 
 @cache
 def _drawbar_pull_gradient(mode: Mode, quadrature: QuadratureOptions | None) -> ca.Function:
-    f = force_function(mode, quadrature)
-    h, s, r, b = (ca.SX.sym(x) for x in ("h", "s", "r", "b"))
-    p = ca.SX.sym("soil", len(SOIL_PARAMETERS))
-    dp = f(h, s, r, b, p)[0]
+    h, s, r, b, p, dp = _drawbar_pull_symbols(mode, quadrature)
     grad = ca.gradient(dp, ca.vertcat(h, s))
     return ca.Function(f"tracopt_dpgrad_{mode.value}", [h, s, r, b, p],
                        [dp, grad[0], grad[1]], ["h", "s", "r", "b", "soil"],
