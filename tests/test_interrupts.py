@@ -406,3 +406,72 @@ def test_program_ignores_signals_once_the_command_has_returned():
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                           timeout=60)
     assert (proc.returncode, proc.stdout.strip()) == (0, "exit 0 True"), proc.stderr
+
+
+def _spin(seconds: float) -> None:
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        pass
+
+
+def _interrupt_in_finalizer(make, capsys) -> tuple:
+    """Drop an object whose finalizer receives SIGTERM; return what was caught."""
+    caught = []
+    with interrupts.handled():
+        try:
+            obj = make()
+            del obj  # the finalizer runs here and the signal arrives inside it
+            _spin(1.0)
+            caught.append("no interrupt")
+        except KeyboardInterrupt as exc:
+            caught.append(exc)
+    return caught[0], capsys.readouterr().err
+
+
+def test_signal_in_a_del_method_is_raised_after_it(capsys):
+    """Before: a signal that arrived in a finalizer (CI: SIGTERM in the weakref callback
+    of a ``WeakKeyDictionary`` ~6 s into ``tracopt report``) was raised there, and
+    Python printed ``Exception ignored in ...`` with a traceback."""
+    finalized = []
+
+    class Dropped:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGTERM)
+            _spin(0.05)  # the signal arrives in this loop, inside __del__
+            finalized.append(True)
+
+    exc, err = _interrupt_in_finalizer(Dropped, capsys)
+    assert isinstance(exc, interrupts.Interrupted) and exc.signum == signal.SIGTERM, exc
+    assert finalized == [True]  # the finalizer was not cut short
+    assert "Exception ignored" not in err and "Traceback" not in err, err
+    frames = [f.filename for f in __import__("traceback").extract_tb(exc.__traceback__)]
+    assert frames[0] == __file__, frames  # raised here, in the code that dropped it
+
+
+def test_signal_in_a_weakref_callback_is_raised_after_it(capsys):
+    """A callback of ``weakref.ref`` from a file this module does not know: Python
+    drops the exception as unraisable; the hook takes it back and it is raised again
+    within milliseconds, without a word on stderr."""
+    import weakref
+
+    class Target:
+        pass
+
+    called = []
+
+    def callback(ref):
+        os.kill(os.getpid(), signal.SIGTERM)
+        _spin(0.05)
+        called.append(True)
+
+    keep, hook = [], sys.unraisablehook
+
+    def make():
+        target = Target()
+        keep.append(weakref.ref(target, callback))
+        return target
+
+    exc, err = _interrupt_in_finalizer(make, capsys)
+    assert isinstance(exc, interrupts.Interrupted) and exc.signum == signal.SIGTERM, exc
+    assert "Exception ignored" not in err and "Traceback" not in err, err
+    assert called == [] and sys.unraisablehook is hook  # cut short there, hook put back

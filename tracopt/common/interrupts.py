@@ -16,6 +16,11 @@ into ``tracopt report``), two ways in which a Ctrl-C is lost:
   (matplotlib's pybind11 modules) turns the exception into ``ImportError:
   initialization failed``, a traceback instead of an interrupt (seen once in 30 SIGTERMs
   sent about 1 s into ``tracopt run``).
+* In a finalizer (a ``__del__`` method, a weakref callback such as the one of
+  ``weakref.WeakKeyDictionary``, run whenever the last reference to an object goes):
+  Python cannot raise there and prints ``Exception ignored in: ...`` with a traceback
+  (seen once in CI, SIGTERM about 6 s into ``tracopt report``); the run stopped as it
+  should, but with a traceback on stderr.
 
 SIGTERM's default action kills the process at once, leaving temporary files behind.
 (OSQP and ctypes calls keep the signal until they return, and Python raises it then;
@@ -27,10 +32,13 @@ command line:
 
 * a handler that *records* the signal and raises :class:`Interrupted` (a
   ``KeyboardInterrupt``) the first time, but never inside :func:`deferred` nor while a
-  frame of ``casadi.py`` or an import is on the stack: there it raises the signal at
-  the next line of the code that called CasADi or imported (a trace function on that
-  frame), with a 5 ms timer (``SIGALRM``) to try again as a fallback, so the exception
-  is raised in tracopt's own code, where nothing swallows it;
+  frame of ``casadi.py``, an import or a finalizer is on the stack: there it raises the
+  signal at the next line of the code that called CasADi, imported or dropped the
+  object (a trace function on that frame), with a 5 ms timer (``SIGALRM``) to try
+  again as a fallback, so the exception is raised in tracopt's own code, where nothing
+  swallows it; an :class:`Interrupted` that Python still reports as unraisable (a
+  finalizer this module does not recognise) is taken back by the ``sys.unraisablehook``
+  that :func:`handled` installs, without a word, and raised again 5 ms later;
 * :func:`deferred`, around a call into C code that would swallow an exception: inside
   it the handler only records; when the call returns, a recorded signal is raised;
 * :func:`check`, at the points where the run would commit something (before writing
@@ -55,6 +63,8 @@ import os
 import signal
 import sys
 import threading
+import _weakrefset
+import weakref
 from contextlib import contextmanager
 
 __all__ = ["Interrupted", "check", "deferred", "exit_status", "handled", "pending"]
@@ -169,21 +179,47 @@ def _untrace() -> None:
 #: Frames of Python's import machinery (an import is in progress).
 _IMPORT = "<frozen importlib."
 
+#: Files whose functions run as weakref callbacks (finalizers: nothing can be raised there).
+_FINALIZERS = tuple(os.path.splitext(m.__file__)[0] for m in (weakref, _weakrefset)
+                    if getattr(m, "__file__", None))
+
+
+def _finalizer(code) -> bool:
+    """Whether ``code`` runs where Python cannot raise (``__del__``, weakref callbacks)."""
+    return code.co_name == "__del__" or (
+        code.co_filename.startswith(_FINALIZERS)
+        and os.path.splitext(code.co_filename)[0] in _FINALIZERS)
+
 
 def _unsafe(frame, walk: bool = True) -> bool:
-    """Whether a frame of the ``casadi`` package or of an import is on the stack (only
-    ``frame`` itself if not ``walk``): CasADi's SWIG layer may swallow an exception
-    raised there, an extension module's initialisation turns it into an ImportError."""
+    """Whether a frame of the ``casadi`` package, of an import or of a finalizer is on
+    the stack (only ``frame`` itself if not ``walk``): CasADi's SWIG layer may swallow
+    an exception raised there, an extension module's initialisation turns it into an
+    ImportError, and one raised in a finalizer is printed and dropped."""
     module = sys.modules.get("casadi")
     folder = os.path.dirname(getattr(module, "__file__", None) or "") if module else ""
     while frame is not None:
         name = frame.f_code.co_filename
-        if name.startswith(_IMPORT) or (folder and name.startswith(folder)):
+        if (name.startswith(_IMPORT) or (folder and name.startswith(folder))
+                or _finalizer(frame.f_code)):
             return True
         if not walk:
             return False
         frame = frame.f_back
     return False
+
+
+def _unraisable(hook):
+    """A ``sys.unraisablehook`` that takes back an :class:`Interrupted` Python dropped."""
+    def unraisable(info):
+        global _raised
+        if isinstance(info.exc_value, Interrupted) and _pending is not None:
+            _raised = False  # not delivered: raise it again, at a safe moment
+            if hasattr(signal, "setitimer"):
+                signal.setitimer(signal.ITIMER_REAL, RETRY)
+            return
+        hook(info)
+    return unraisable
 
 
 def _reset() -> None:
@@ -267,10 +303,13 @@ def handled(signals=SIGNALS, exiting: bool = False):
     if hasattr(signal, "SIGALRM"):
         previous[signal.SIGALRM] = signal.signal(signal.SIGALRM, _retry)
     was, _installed = _installed, True
+    hook = sys.unraisablehook
+    sys.unraisablehook = _unraisable(hook)
     _reset()
     try:
         yield
     finally:
+        sys.unraisablehook = hook
         if hasattr(signal, "setitimer"):
             signal.setitimer(signal.ITIMER_REAL, 0)
         _untrace()
