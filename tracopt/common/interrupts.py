@@ -59,11 +59,11 @@ handler is in place and the call runs in the main thread; SIGTERM keeps its defa
 
 from __future__ import annotations
 
+import _weakrefset
 import os
 import signal
 import sys
 import threading
-import _weakrefset
 import weakref
 from contextlib import contextmanager
 
