@@ -50,6 +50,17 @@ def test_load_too_heavy_is_an_error_not_a_number():
     assert isinstance(err.value, ValueError)
 
 
+def test_load_near_the_largest_float_is_not_carried_without_a_warning():
+    """Before: ``RuntimeWarning: overflow encountered in multiply`` (seen in the slow
+    property test) on the way to the same error."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(tracopt.LoadNotCarriedError, match="1.79e"):
+            tracopt.sinkage_for_load(WHEEL, tracopt.soils.get("dry-sand"), 1.79e308, 0.3)
+
+
 def test_nan_load_gives_nan_sinkage():
     soil = tracopt.soils.get("dry-sand")
     h = tracopt.sinkage_for_load(WHEEL, soil, [20.0, np.nan], [0.2, 0.2])

@@ -215,7 +215,8 @@ def first_equilibrium(load, slip, r, b, p) -> Equilibrium:
     # W is carried there, with the accurate model wherever the coarse value is not clear
     hr = np.broadcast_to(_GRID[:, None], (_GRID.size, m))
     fz_grid = evaluate("forces", hr * r, si[None, :], r, b, p, SCAN_QUADRATURE)[1]
-    near = np.flatnonzero(~(fz_grid[-1] >= wi * (1 + SCAN_MARGIN)))
+    with np.errstate(over="ignore"):  # a load near the largest float: inf, not carried
+        near = np.flatnonzero(~(fz_grid[-1] >= wi * (1 + SCAN_MARGIN)))
     below_peak = np.zeros(0, int)  # states not carried at h/r -> 1: Fz may peak earlier
     if near.size:
         rn = _pick(r, near)
