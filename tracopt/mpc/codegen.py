@@ -439,6 +439,10 @@ def interval_jacobian_function(settings: OCPSettings) -> ca.Function:
     >>> f.name_out(), f.size_out("A")
     (['xf', 'A', 'B'], (3, 3))
     """
+    if settings.slip_smoothing:
+        raise InputError(f"slip_smoothing={settings.slip_smoothing!r} serves the NMPC only "
+                         "(tracopt.mpc.NMPC); the RTI and the exported C controller need "
+                         "slip_smoothing=0")
     if settings.prediction_forces == "table":
         return forcetable.interval_jacobian_function(settings)
     rates_jac = _rates_jacobian(settings)

@@ -167,7 +167,7 @@ def rest_sinkage(dyn: WheelDynamics, s):
     return dyn.zero_slip_sinkage + dyn.slip_sinkage * ca.fmax(s, 0.0)
 
 
-def rates(dyn: WheelDynamics, x, torque, external_force, forces):
+def rates(dyn: WheelDynamics, x, torque, external_force, forces, *, positive_slip=None):
     """Time derivatives of x = (v, omega, h), given the contact forces (module notes).
 
     Parameters
@@ -181,6 +181,11 @@ def rates(dyn: WheelDynamics, x, torque, external_force, forces):
         Rail force F_ext (a resistance for F_ext > 0).
     forces : tuple of SX
         (DP [N], T [N m], Fz [N]) at the state's sinkage and slip.
+    positive_slip : SX, optional
+        The slip at which the slip–sinkage h_ss is evaluated, h0 + c3 positive_slip
+        (``sinkage_model="slip"``); default max(s, 0) (Eq. 9, :func:`rest_sinkage`). The
+        prediction model with ``slip_smoothing`` passes its smooth max(s, 0)
+        (:func:`smooth_positive_slip`).
 
     Returns
     -------
@@ -203,7 +208,9 @@ def rates(dyn: WheelDynamics, x, torque, external_force, forces):
     stop = ca.tanh(ca.fmax(v, 0.0) / dyn.stop_speed)
     dv = ca.if_else(net >= 0, net, net * stop) / dyn.mass
     dw = (torque - t) / dyn.inertia
-    if dyn.sinkage_model == "slip":
+    if dyn.sinkage_model == "slip" and positive_slip is not None:
+        dh = (dyn.zero_slip_sinkage + dyn.slip_sinkage * positive_slip - h) / dyn.sinkage_time
+    elif dyn.sinkage_model == "slip":
         dh = (rest_sinkage(dyn, s) - h) / dyn.sinkage_time
     else:
         dh = h * (dyn.load - fz) / (dyn.load * dyn.sinkage_time)
@@ -223,14 +230,36 @@ def clipped_sinkage(dyn: WheelDynamics, h):
     return ca.fmin(ca.fmax(h, lo * dyn.radius), hi * dyn.radius)
 
 
+def smooth_positive_slip(s, smoothing: float):
+    """The smooth max(s, 0) of the prediction with ``slip_smoothing`` delta > 0 [-].
+
+    s+ = (s + sqrt(s^2 + delta^2)) / 2: infinitely differentiable, > 0, within delta/2
+    of max(s, 0) (at s = 0) and within delta^2 / (4 |s|) of it for |s| >> delta. It
+    replaces the kink of max(s, 0) at s = 0 in the forces and the slip–sinkage of the
+    prediction model, at which IPOPT cannot converge when the optimum holds a predicted
+    slip at its bound s = 0 (docs/mpc.md, "Why the NMPC told the firm soil fails").
+    SX or numbers.
+
+    Examples
+    --------
+    >>> [round(float(smooth_positive_slip(s, 0.01)), 6) for s in (-0.1, 0.0, 0.1)]
+    [0.000249, 0.005, 0.100249]
+    """
+    return 0.5 * (s + ca.sqrt(s * s + smoothing * smoothing))
+
+
 def prediction_rates(dyn: WheelDynamics, x, torque, external_force, soil, *,
-                     quadrature: QuadratureOptions = PREDICTION_QUADRATURE):
+                     quadrature: QuadratureOptions = PREDICTION_QUADRATURE,
+                     slip_smoothing: float = 0.0):
     """Symbolic model rates with the forces of :func:`tracopt.model.contact.contact_forces`.
 
     The driving branch only (``mode="driving"``, valid for s >= 0, the range an MPC
     with slip >= 0 constraints predicts; forces at negative slip are those at s = 0),
     with the cheap :data:`PREDICTION_QUADRATURE`.
     ``soil`` is a sequence of SX in :attr:`tracopt.Soil.parameter_names` order.
+    With ``slip_smoothing`` delta > 0 the forces and the slip–sinkage are evaluated at
+    the smooth max(s, 0) of :func:`smooth_positive_slip` instead of max(s, 0)
+    (0, the default: the kink, the expressions as before).
     Returns the rates of :func:`rates` (SX (nx,)).
 
     Examples
@@ -243,21 +272,24 @@ def prediction_rates(dyn: WheelDynamics, x, torque, external_force, soil, *,
     (3, 1)
     """
     # the driving branch is evaluated at max(s, 0): it is not defined for s near -1
-    s = ca.fmax(regularised_slip(x[0], x[1], dyn.radius, dyn.speed_epsilon), 0.0)
+    slip = regularised_slip(x[0], x[1], dyn.radius, dyn.speed_epsilon)
+    s = smooth_positive_slip(slip, slip_smoothing) if slip_smoothing else ca.fmax(slip, 0.0)
     h = clipped_sinkage(dyn, x[2])
     out = contact_forces(h, s, dyn.radius, dyn.wheel.width, soil, mode="driving",
                          quadrature=quadrature)
     forces = (out["drawbar_pull"], out["torque"], out["vertical_force"])
-    return rates(dyn, x, torque, external_force, forces)
+    return rates(dyn, x, torque, external_force, forces,
+                 positive_slip=s if slip_smoothing else None)
 
 
 @cache
 def prediction_function(dyn: WheelDynamics,
-                        quadrature: QuadratureOptions = PREDICTION_QUADRATURE) -> ca.Function:
+                        quadrature: QuadratureOptions = PREDICTION_QUADRATURE,
+                        slip_smoothing: float = 0.0) -> ca.Function:
     """``casadi.Function`` (x[nx], u, f_ext, soil[n_soil]) -> xdot[nx] of the prediction model.
 
     n_soil = len(:attr:`tracopt.Soil.parameter_names`) (:data:`N_SOIL`); the SX
-    model of :func:`prediction_rates`, cached per dynamics and quadrature.
+    model of :func:`prediction_rates`, cached per dynamics, quadrature and slip smoothing.
 
     Examples
     --------
@@ -270,7 +302,8 @@ def prediction_function(dyn: WheelDynamics,
     x = ca.SX.sym("x", len(STATES))
     u, f = ca.SX.sym("u"), ca.SX.sym("f_ext")
     p = ca.SX.sym("soil", N_SOIL)
-    xdot = prediction_rates(dyn, x, u, f, [p[i] for i in range(p.numel())], quadrature=quadrature)
+    xdot = prediction_rates(dyn, x, u, f, [p[i] for i in range(p.numel())], quadrature=quadrature,
+                            slip_smoothing=slip_smoothing)
     return ca.Function("tracopt_mpc_rates", [x, u, f, p], [xdot],
                        ["x", "u", "f_ext", "soil"], ["xdot"])
 

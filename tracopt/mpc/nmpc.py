@@ -28,6 +28,7 @@ and the controller applies the documented fallback input
 
 from __future__ import annotations
 
+import hashlib
 import time
 from functools import cache
 
@@ -36,13 +37,21 @@ import numpy as np
 
 from .. import optim
 from ..common.errors import InputError
-from .codegen import generated, quadrature_only
-from .layout import initial_guess, layout, parameters, shift, shift_multipliers
-from .ocp import OCPSettings, discretise
+from ..numeric.compile import compiled
+from .codegen import generated, interval_hessian_function, quadrature_only
+from .layout import NP, NX, PARAMETERS, initial_guess, layout, parameters, shift, shift_multipliers
+from .ocp import (
+    OCPSettings,
+    constraints_and_residuals,
+    discretise,
+    interval_function,
+    linear_cost_weights,
+    stage_matrices,
+)
 from .step import StepResult, fallback_torque
 
-__all__ = ["HESSIANS", "IPOPT_OPTIONS", "NMPC", "RULE", "StepResult", "fallback_torque",
-           "nlp_solver", "solver_options"]
+__all__ = ["HESSIANS", "IPOPT_OPTIONS", "NMPC", "RULE", "StepResult", "derivative_functions",
+           "fallback_torque", "nlp_solver", "solver_options"]
 
 #: Hessians of the Lagrangian :func:`nlp_solver` offers.
 HESSIANS = ("exact", "gauss-newton", "exact-sx")
@@ -122,16 +131,107 @@ def nlp_solver(settings: OCPSettings, max_iter: int = 50, hessian: str = "exact"
         return ca.nlpsol("tracopt_mpc_nmpc_exact", "ipopt", nlp, {**opts, "expand": True})
     if hessian not in HESSIANS:
         raise InputError(f"hessian must be one of {HESSIANS}, got {hessian!r}")
-    fns = {name: generated(settings, f"nlp:{name}")
-           for name in ("f", "g", "grad_f", "jac_g")}
-    fns["hess_lag"] = generated(settings, "nlp:hess_exact" if hessian == "exact"
-                                else "nlp:hess_lag")
+    if settings.slip_smoothing:  # the structured functions of codegen have the kink
+        # IPOPT's interface builds a gradient of the NLP (for the final multipliers):
+        # the reverse derivatives of f and g go into their libraries
+        fns = {name: compiled(fn, derivatives=(fn.reverse(1),) if name in ("f", "g") else ())
+               for name, fn in derivative_functions(settings).items()}
+        fns["hess_lag"] = fns.pop("hess_exact" if hessian == "exact" else "hess_gn")
+    else:
+        fns = {name: generated(settings, f"nlp:{name}")
+               for name in ("f", "g", "grad_f", "jac_g")}
+        fns["hess_lag"] = generated(settings, "nlp:hess_exact" if hessian == "exact"
+                                    else "nlp:hess_lag")
     w, p = ca.MX.sym("w", ocp.w.numel()), ca.MX.sym("p", ocp.p.numel())
     # f and g as separate calls: IPOPT's nlp_f then never evaluates the model
     nlp = {"x": w, "p": p, "f": fns["f"](w, p), "g": fns["g"](w, p)}
     return ca.nlpsol("tracopt_mpc_nmpc", "ipopt", nlp,
                      {**opts, "grad_f": fns["grad_f"], "jac_g": fns["jac_g"],
                       "hess_lag": fns["hess_lag"]})
+
+
+@cache
+def derivative_functions(settings: OCPSettings) -> dict:
+    """IPOPT's functions of the OCP for settings the generated ones of codegen do not cover.
+
+    The route of ``slip_smoothing`` > 0 (the structured interval Jacobian of
+    :func:`tracopt.mpc.codegen.nlp_functions` has the kink of max(s, 0) written in):
+    the same structure, with the interval's derivatives by CasADi's AD on the SX
+    interval :func:`tracopt.mpc.ocp.interval_function` (which has the smoothing):
+
+    ``f`` (w, p) -> cost (model-free); ``g`` (w, p) -> g; ``grad_f`` (w, p) -> (f,
+    grad f); ``jac_g`` (w, p) -> (g, Jg), the gap rows from the interval Jacobians
+    (x_next, A, B) mapped over the stages, the rest by AD on the model-free part;
+    ``hess_exact`` (w, p, lam_f, lam_g) -> the upper triangle of the Hessian of the
+    Lagrangian lam_f f + lam_g' g: the model-free part by AD, minus, per stage, the
+    interval's Hessian weighted by the gap multipliers mu_k
+    (:func:`tracopt.mpc.codegen.interval_hessian_function`, mapped); ``hess_gn``, the
+    Gauss–Newton one 2 lam_f JR' JR. Uncompiled (:func:`nlp_solver` compiles them);
+    the names of inputs and outputs nlpsol expects.
+
+    Examples
+    --------
+    >>> fns = derivative_functions(OCPSettings(horizon=2, slip_smoothing=0.01))
+    >>> sorted(fns), fns["jac_g"].size_out(1)
+    (['f', 'g', 'grad_f', 'hess_exact', 'hess_gn', 'jac_g'], (17, 15))
+    """
+    n, lay, ocp = settings.horizon, layout(settings), discretise(settings)
+    tag = hashlib.sha256(repr(settings).encode()).hexdigest()[:10]
+    interval = interval_function(settings)
+    x, u = ca.SX.sym("x", NX), ca.SX.sym("u")
+    fe, soil = ca.SX.sym("f_ext"), ca.SX.sym("soil", interval.size1_in(3))
+    xn = interval(x, u, fe, soil)
+    int_jac = ca.Function(f"tracopt_mpc_adintjac_{tag}", [x, u, fe, soil],
+                          [xn, ca.jacobian(xn, x), ca.jacobian(xn, u)])
+    # SX symbols: w, p, the interval ends xf and Jacobians (Jx, Ju) at w
+    ws, ps = ca.SX.sym("w", lay.n_w), ca.SX.sym("p", NP)
+    xf, jx, ju = ca.SX.sym("xf", NX, n), ca.SX.sym("Jx", NX, NX * n), ca.SX.sym("Ju", NX, n)
+    c = ca.SX.sym("c", lay.n_w)  # the linearisation point (= w)
+    Xs, Us, _ = stage_matrices(settings, ws)
+    Xc, Uc, _ = stage_matrices(settings, c)
+    lin = ca.horzcat(*[xf[:, k] + ca.mtimes(jx[:, NX * k:NX * (k + 1)], Xs[:, k] - Xc[:, k])
+                       + ju[:, k] * (Us[k] - Uc[k]) for k in range(n)])
+    g_lin, _ = constraints_and_residuals(settings, ws, ps, lin)
+    g_free, _ = constraints_and_residuals(settings, ws, ps, xf)
+    _, Rs = constraints_and_residuals(settings, ws, ps, ca.SX.zeros(NX, n))
+    cw = linear_cost_weights(settings)
+    cost = ca.sumsqr(Rs) + ca.dot(cw, ws)
+    JRs = ca.jacobian(Rs, ws)
+    jac_asm = ca.Function(f"tracopt_mpc_adjacasm_{tag}", [ws, ps, xf, jx, ju],
+                          [g_free, ca.jacobian(g_lin, ws)])
+    lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", ocp.g.numel())
+    hk = ca.SX.sym("Hk", NX + 1, (NX + 1) * n)
+    quad = 0
+    for k in range(n):
+        zk = ca.vertcat(Xs[:, k], Us[k])
+        quad += 0.5 * ca.bilin(hk[:, (NX + 1) * k:(NX + 1) * (k + 1)], zk, zk)
+    lag = lam_f * cost + ca.dot(lam_g, g_free)  # g_free is linear in xf
+    hess_asm = ca.Function(f"tracopt_mpc_adhessasm_{tag}", [ws, ps, lam_f, lam_g, hk],
+                           [ca.triu(ca.hessian(lag, ws)[0] - ca.hessian(quad, ws)[0])])
+    # MX wrappers: the interval functions mapped over the stages
+    wm, pm = ca.MX.sym("x", lay.n_w), ca.MX.sym("p", NP)
+    lfm, lgm = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ocp.g.numel())
+    Xm, Um, _ = stage_matrices(settings, wm)
+    fem, soilm = pm[PARAMETERS.external_force], pm[PARAMETERS.soil]
+    xfm, jxm, jum = int_jac.map(n, "serial")(Xm[:, :n], Um, fem, soilm)
+    gm, Jgm = jac_asm(wm, pm, xfm, jxm, jum)
+    gaps = lay.state_rows[1:]  # (N, nx): the rows of x_{k+1} = F(x_k, u_k), contiguous
+    mum = ca.reshape(lgm[int(gaps[0, 0]):int(gaps[-1, -1]) + 1], NX, n)
+    hkm = interval_hessian_function(settings).map(n, "serial")(Xm[:, :n], Um, fem, soilm, mum)
+    return {
+        "f": ca.Function(f"tracopt_mpc_adf_{tag}", [ws, ps], [cost], ["x", "p"], ["f"]),
+        "g": ca.Function(f"tracopt_mpc_adg_{tag}", [ocp.w, ocp.p], [ocp.g], ["x", "p"], ["g"]),
+        "grad_f": ca.Function(f"tracopt_mpc_adgradf_{tag}", [ws, ps],
+                              [cost, 2 * ca.mtimes(JRs.T, Rs) + cw], ["x", "p"], ["f", "grad_f_x"]),
+        "jac_g": ca.Function(f"tracopt_mpc_adjacg_{tag}", [wm, pm], [gm, Jgm],
+                             ["x", "p"], ["g", "jac_g_x"]),
+        "hess_exact": ca.Function(f"tracopt_mpc_adhess_{tag}", [wm, pm, lfm, lgm],
+                                  [hess_asm(wm, pm, lfm, lgm, hkm)],
+                                  ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
+        "hess_gn": ca.Function(f"tracopt_mpc_adhessgn_{tag}", [ws, ps, lam_f, lam_g],
+                               [ca.triu(2 * lam_f * ca.mtimes(JRs.T, JRs))],
+                               ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
+    }
 
 
 class NMPC:

@@ -37,7 +37,7 @@ The cost is a sum of squares ||R(w, p)||^2 plus the linear rho_1 term: IPOPT
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from functools import cache
 
 import casadi as ca
@@ -77,6 +77,10 @@ __all__ = ["CONSTRAINT_BLOCKS", "NE", "NP", "NU", "NX", "PARAMETERS", "Discretis
 
 #: Force models of the prediction (:attr:`OCPSettings.prediction_forces`).
 PREDICTION_FORCES = ("quadrature", "table")
+#: Options of :class:`OCPSettings` that its repr shows only where they differ from
+#: their defaults (so that the default settings' repr, and the generated code it
+#: names, are those from before the option).
+_LATER_OPTIONS = ("slip_smoothing",)
 
 
 @dataclass(frozen=True)
@@ -113,6 +117,14 @@ class OCPSettings:
         interpolates them from a bicubic table of the same forces over (theta_f, s),
         built once per soil (:mod:`tracopt.mpc.forcetable`; the RTI and the exported
         C controller).
+    slip_smoothing : float [-]
+        delta of the smooth max(s, 0) at which the prediction evaluates its forces and
+        slip–sinkage (:func:`tracopt.mpc.dynamics.smooth_positive_slip`); 0 (default):
+        max(s, 0) itself, whose kink at s = 0 keeps IPOPT from converging when the
+        optimum holds a predicted slip at its bound 0 (firm soils, docs/mpc.md). NMPC
+        only (with it the NMPC's functions are CasADi's derivatives of this OCP,
+        :mod:`tracopt.mpc.nmpc`); the RTI and the exported C controller refuse it.
+        In [0, 0.1].
 
     Examples
     --------
@@ -138,6 +150,16 @@ class OCPSettings:
     slack_l2: float = 1000.0
     quadrature: QuadratureOptions = PREDICTION_QUADRATURE
     prediction_forces: str = "quadrature"
+    slip_smoothing: float = 0.0
+
+    def __repr__(self) -> str:
+        # the dataclass's repr, with the options added after issue 15 only where they
+        # are not at their defaults: the repr names the generated code
+        # (tracopt.mpc.codegen), which must stay the same for the default settings
+        shown = [f for f in fields(self)
+                 if f.name not in _LATER_OPTIONS or getattr(self, f.name) != f.default]
+        return f"{type(self).__qualname__}(" + ", ".join(
+            f"{f.name}={getattr(self, f.name)!r}" for f in shown) + ")"
 
     def __post_init__(self):
         if self.prediction_forces not in PREDICTION_FORCES:
@@ -160,6 +182,9 @@ class OCPSettings:
         val.positive("torque_rate", self.torque_rate, " N m/s")
         for name in ("speed_weight", "slip_weight", "rate_weight", "slack_l1", "slack_l2"):
             val.nonnegative(name, getattr(self, name))
+        object.__setattr__(self, "slip_smoothing", float(
+            val.interval("slip_smoothing", self.slip_smoothing, 0.0, 0.1, lo_open=False,
+                         hi_open=False)))
 
     @property
     def max_step(self) -> float:
@@ -183,7 +208,7 @@ def interval_function(settings: OCPSettings) -> ca.Function:
     >>> x1.shape
     (3, 1)
     """
-    f = prediction_function(settings.dynamics, settings.quadrature)
+    f = prediction_function(settings.dynamics, settings.quadrature, settings.slip_smoothing)
     x0 = ca.SX.sym("x", NX)
     u, fe = ca.SX.sym("u"), ca.SX.sym("f_ext")
     p = ca.SX.sym("soil", len(Soil.parameter_names))

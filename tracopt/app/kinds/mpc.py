@@ -7,7 +7,10 @@ Sections (all required, each may be empty to take the defaults):
   sinkage_time (see :class:`tracopt.mpc.dynamics.WheelDynamics`);
 * ``[controller]`` horizon, dt, margin, slip_max, torque_max, torque_rate,
   speed_weight, prediction_forces ("quadrature", the default, or "table": see
-  :class:`tracopt.mpc.ocp.OCPSettings`; "table" serves rti and rti-c only),
+  :class:`tracopt.mpc.ocp.OCPSettings`; "table" serves rti and rti-c only), substeps
+  (RK4 steps of the prediction per interval, default 1), slip_smoothing (delta of the
+  smooth max(s, 0) of the prediction, default 0; > 0 serves the IPOPT controllers
+  only: firm soils, docs/mpc.md),
   baseline_torque, pi_slip, pi_gain, pi_integral_gain, controllers (a list from
   baseline, pi, nmpc, rti, rti-c, oracle, adaptive-mhe, adaptive-ekf; default the
   first four; rti-c is the exported C controller,
@@ -55,9 +58,10 @@ ADAPTIVE = ("adaptive-mhe", "adaptive-ekf")
 
 _DYNAMICS = ("mass", "inertia", "sinkage_model", "zero_slip_sinkage", "slip_sinkage", "load",
              "sinkage_time")
-_OCP = ("horizon", "dt", "margin", "slip_max", "torque_max", "torque_rate", "speed_weight")
+_OCP = ("horizon", "dt", "margin", "slip_max", "torque_max", "torque_rate", "speed_weight",
+        "slip_smoothing")
 _OCP_TEXT = ("prediction_forces",)
-_CONTROLLER = _OCP + _OCP_TEXT + ("baseline_torque", "pi_slip", "pi_gain", "pi_integral_gain",
+_CONTROLLER = _OCP + _OCP_TEXT + ("substeps", "baseline_torque", "pi_slip", "pi_gain", "pi_integral_gain",
                                   "controllers", "rti_qp_backend", "estimator")
 _SCENARIO = ("duration", "speed_reference", "external_force", "soil_change", "initial_speed",
              "initial_slip", "plant_substeps", "mismatch", "informed", "stuck_speed", "noise",
@@ -110,6 +114,8 @@ def parse(err, table, common) -> MPCProblem:
         if ocp_kw["horizon"] != int(ocp_kw["horizon"]):
             err.fail(f"[controller] horizon must be an integer >= 1, got {con['horizon']!r}")
         ocp_kw["horizon"] = int(ocp_kw["horizon"])
+    if "substeps" in con:
+        ocp_kw["substeps"] = err.integer(con["substeps"], "[controller] substeps")
     settings = err.api("[controller]", OCPSettings, dynamics=dyn, **ocp_kw)
     names = con.get("controllers", list(DEFAULT_CONTROLLERS))
     if not isinstance(names, list) or not names or any(n not in CONTROLLERS for n in names):
@@ -118,6 +124,10 @@ def parse(err, table, common) -> MPCProblem:
     if settings.prediction_forces != "quadrature" and "nmpc" in names:
         err.fail(f"[controller] prediction_forces = {settings.prediction_forces!r} serves rti "
                  f"and rti-c only: remove nmpc from controllers")
+    if settings.slip_smoothing and any(n in ("rti", "rti-c") for n in names):
+        err.fail(f"[controller] slip_smoothing = {settings.slip_smoothing:g} serves the IPOPT "
+                 f"controllers only (nmpc, oracle, adaptive-mhe, adaptive-ekf): remove rti "
+                 f"and rti-c from controllers")
     baseline_torque = err.number(con.get("baseline_torque", settings.torque_max),
                                  "[controller] baseline_torque")
     pi = tuple(err.number(con.get(k, d), f"[controller] {k}")
