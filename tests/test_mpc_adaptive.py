@@ -26,6 +26,7 @@ from tracopt.mpc.simulate import simulate
 ROOT = Path(__file__).resolve().parents[1]
 WRONG = ROOT / "problems" / "mpc-adaptive-wrong-soil.toml"
 CHANGE = ROOT / "problems" / "mpc-adaptive-soil-change.toml"
+WEAKENS = ROOT / "problems" / "mpc-adaptive-soil-weakens.toml"
 
 
 def _short(path, duration, controllers, **scenario):
@@ -79,6 +80,26 @@ def test_soil_change_short_closed_loop():
         assert run.estimation.failures == 0
 
 
+def test_soil_weakens_short_closed_loop():
+    # firm lunar soil (no limit) -> lunar soil at 4 s, unannounced; 3 s after the change:
+    # the EKF-adaptive MPC is not stuck, keeps within the true limit (0.5651, by
+    # tractive_limit), and its estimate is within 2 deg / 20 % of the plant's soil
+    # (phi 35 deg, K 17.8 mm) within 3 s of the change (issue 15, target 2). Its NMPC
+    # predicts with 4 RK4 steps and the smoothed max(s, 0) (the problem file): on the
+    # firm soil the former prediction failed IPOPT at most steps (docs/mpc.md)
+    p = _short(WEAKENS, 7.0, ["adaptive-ekf"])
+    assert p.settings.substeps == 4 and p.settings.slip_smoothing == 0.01
+    (run,) = [simulate(c, p.scenario) for c in build_controllers(p)]
+    _check(run)
+    assert run.failures <= 3, run.statuses  # 59 of 70 before the option
+    assert run.true_limit[:39].tolist() == [0.995] * 39          # firm: no limit
+    assert run.true_limit[45] == pytest.approx(0.5651, abs=1e-4)  # lunar soil
+    settle = run.estimation.settling_times()
+    assert settle[1][0] == 4.0 and settle[1][1] is not None and settle[1][1] <= 3.0
+    truth = run.estimation.truth[-1]
+    assert truth.tolist() == [35.0, 0.0178]
+
+
 def test_nmpc_and_the_baselines_see_the_same_noisy_sensors():
     # the noise is one seeded sequence: two runs of the same controller are identical,
     # and the sensors are noisy (the PI reacts to them)
@@ -117,7 +138,7 @@ def test_adaptive_controller_checks_its_parts():
 # problem files ------------------------------------------------------------------------
 
 def test_adaptive_problem_files_parse():
-    for path in (WRONG, CHANGE):
+    for path in (WRONG, CHANGE, WEAKENS):
         p = load_problem(path)
         assert p.controllers == ("oracle", "nmpc", "adaptive-mhe", "adaptive-ekf", "pi",
                                  "baseline")
@@ -127,6 +148,12 @@ def test_adaptive_problem_files_parse():
     assert [(t, s.name) for t, s in change.scenario.soil_changes] == \
         [(4.0, "lunar"), (10.0, "dry-sand")]
     assert [a for a, _ in change.limit_grids] == ["friction_angle", "shear_deformation_modulus"]
+    # the firm told soil: 4 RK4 steps and the smoothed max(s, 0); soil-change keeps the
+    # defaults (dry sand and lunar soil: one step is stable, no slip near 0)
+    for path in (WRONG, WEAKENS):
+        st = load_problem(path).settings
+        assert (st.substeps, st.slip_smoothing) == (4, 0.01)
+    assert (change.settings.substeps, change.settings.slip_smoothing) == (1, 0.0)
 
 
 def _table(**changes):
