@@ -21,6 +21,12 @@ small code, docs/mpc.md). So the script also runs the closed loops of
 ``estimator_time_ms`` of ``tracopt run --json``) against the PI's in-loop step.
 
     python benchmarks/bench_adaptive.py [--problem FILE] [--steps 100]
+
+``--prediction-cost`` instead times the oracle's NMPC step with the problem's
+prediction (the wrong-soil file: 4 RK4 steps an interval, ``slip_smoothing`` 0.01)
+against the former one (1 RK4 step, the kink, generated structured functions) in the
+same process, two closed loops of each, alternated, and prints the medians (ms, IPOPT
+iterations, ms an iteration), the failures and the ratios new / former.
 """
 
 from __future__ import annotations
@@ -47,10 +53,13 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--problem", default=str(ROOT / "problems" / "mpc-adaptive-wrong-soil.toml"))
     ap.add_argument("--steps", type=int, default=100)
+    ap.add_argument("--prediction-cost", action="store_true")
     args = ap.parse_args()
     p = load_problem(args.problem)
     st = p.settings
     sc = replace(p.scenario, duration=args.steps * st.dt)
+    if args.prediction_cost:
+        return prediction_cost(p, sc)
     (oracle,) = build_controllers(replace(p, controllers=("oracle",), scenario=sc))
     print("load average (1, 5, 15 min) before: %.2f %.2f %.2f" % os.getloadavg())
     run = simulate(oracle, sc)
@@ -107,6 +116,43 @@ def main():
         target = TARGETS_MS["ekf" if name.startswith("ekf") else "mhe"]
         verdict = "met" if np.median(t) <= target else "NOT met"
         print(f"  {name:<10} median {np.median(t):.3f} ms <= {target} ms: {verdict}")
+
+
+def prediction_cost(p, sc, repeat: int = 2):
+    """The oracle NMPC's step: the problem's prediction against the former one (module notes)."""
+    from tracopt.mpc.adaptive import Oracle
+
+    variants = {"problem's": p.settings,
+                "former": replace(p.settings, substeps=1, slip_smoothing=0.0)}
+    print("load average (1, 5, 15 min) before: %.2f %.2f %.2f" % os.getloadavg())
+    stats = {name: ([], [], 0) for name in variants}
+    for _ in range(repeat):
+        for name, st in variants.items():
+            ctrl = Oracle(st)
+            its = []
+            step = ctrl.step
+
+            def counted(*a, _step=step, _its=its, **kw):
+                res = _step(*a, **kw)
+                _its.append(res.iterations)
+                return res
+
+            ctrl.step = counted
+            run = simulate(ctrl, sc)
+            ms, it, fails = stats[name]
+            stats[name] = (ms + list(run.solve_time[1:] * 1e3), it + its[1:], fails + run.failures)
+    print("load average (1, 5, 15 min) after:  %.2f %.2f %.2f" % os.getloadavg())
+    med = {}
+    for name, (ms, it, fails) in stats.items():
+        ms, it = np.array(ms), np.array(it)
+        med[name] = (np.median(ms), np.median(it), np.median(ms / np.maximum(it, 1)))
+        print(f"{name:<10} substeps {variants[name].substeps} slip_smoothing "
+              f"{variants[name].slip_smoothing:g}: median {med[name][0]:8.2f} ms  max "
+              f"{ms.max():8.2f} ms  iterations median {med[name][1]:.0f} max {it.max()}  "
+              f"ms an iteration {med[name][2]:.2f}  failures {fails} of {repeat * sc.duration / 0.1:.0f}")
+    a, b = med["problem's"], med["former"]
+    print(f"ratios problem's / former (same run): step {a[0] / b[0]:.2f}, iterations "
+          f"{a[1] / b[1]:.2f}, ms an iteration {a[2] / b[2]:.2f}")
 
 
 if __name__ == "__main__":

@@ -14,11 +14,11 @@ soil select) solves every step of the wrong-soil scenario.
 """
 
 import dataclasses
-import tomllib
 
 import casadi as ca
 import numpy as np
 import pytest
+import tomllib
 
 import tracopt
 from tracopt.app.problems import ProblemError, load_problem, parse_problem
