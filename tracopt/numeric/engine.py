@@ -204,20 +204,19 @@ def evaluate(kind: str, sinkage, slip, radius, width, soil,
                               axis=-1)
     shape = np.broadcast_shapes(np.shape(sinkage), np.shape(slip), np.shape(radius),
                                 np.shape(width), soil.shape[:-1])
-    # inputs that are one value for every state stay scalars for the SIMD kernels
-    const = [np.size(x) == 1 for x in (sinkage, slip, radius, width)]
-    soil_const = soil.ndim == 1
     total = int(np.prod(shape, dtype=int))
-    # constants are stride-0 views, never materialised as arrays of ``total`` values
-    cols = [np.broadcast_to(np.asarray(x, dtype=float).reshape(1), (total,)) if k
-            else np.broadcast_to(np.asarray(x, dtype=float), shape).reshape(-1)
-            for x, k in zip((sinkage, slip, radius, width), const)]
     n_par = soil.shape[-1]
-    params = (np.broadcast_to(soil, (total, n_par)) if soil_const
-              else np.broadcast_to(soil, shape + (n_par,)).reshape(-1, n_par))
+    # an input with one value for every state (bitwise: -0.0 is not 0.0) stays a scalar
+    # for the SIMD kernels: a stride-0 view, never materialised as ``total`` values, and
+    # read by the kernel with step 0 (the same numbers as the array would give)
+    inputs = [np.asarray(x, dtype=float) for x in (sinkage, slip, radius, width)]
+    inputs += [soil[..., j] for j in range(n_par)]
+    const = [_one_value(x) for x in inputs]
+    cols = [np.broadcast_to(np.array([x.flat[0]]), (total,)) if k
+            else np.broadcast_to(x, shape).reshape(-1) for x, k in zip(inputs, const)]
     n_out = _KINDS[kind][1]
     out = np.empty((n_out, total))
-    columns = (cols, const, params, soil_const)
+    columns = (cols, const)
     braking = np.flatnonzero(cols[1] < 0)  # NaN slip takes the driving branch
     if braking.size == 0:  # every state drives: no layouts to sort out
         _run(kind, Mode.DRIVING, quadrature, np.arange(total), columns, out)
@@ -238,7 +237,7 @@ def _run(kind, mode, quadrature, idx, columns, out):
     """Evaluate ``kind`` of ``mode`` at the states ``idx`` into the columns ``out[:, idx]``."""
     if idx.size == 0:
         return
-    cols, const, params, soil_const = columns
+    cols, const = columns
     n_out = out.shape[0]
     kern = _kernel(kind, mode, quadrature)
     if kern is not None:
@@ -249,8 +248,6 @@ def _run(kind, mode, quadrature, idx, columns, out):
             sel = (idx[start:start + SIMD_CHUNK] if first is None
                    else slice(first + start, first + min(start + SIMD_CHUNK, idx.size)))
             args = [c[0] if k else c[sel] for c, k in zip(cols, const)]
-            args += [params[0, j] if soil_const else params[sel, j]
-                     for j in range(params.shape[1])]
             with interrupts.deferred():  # Ctrl-C raised when the kernel returns
                 out[:, sel] = kern(args, min(SIMD_CHUNK, idx.size - start))
         return
@@ -260,8 +257,17 @@ def _run(kind, mode, quadrature, idx, columns, out):
         chunk = _chunk_for(m)
         fun = _mapped(kind, mode, quadrature, chunk)
         pad = np.concatenate([sel, np.full(chunk - m, sel[0])]) if m < chunk else sel
-        args = [c[pad][None, :] for c in cols] + [params[pad].T]
+        args = [c[pad][None, :] for c in cols[:4]] + [np.stack([c[pad] for c in cols[4:]])]
         with interrupts.deferred():  # never unwind CasADi's C code: raised after the call
             res = fun.call(args)  # a list, also for one output
         for k in range(n_out):
             out[k, sel] = np.asarray(res[k]).ravel()[:m]
+
+
+def _one_value(x: np.ndarray) -> bool:
+    """Whether every element of ``x`` has the same bits as the first (an empty array
+    has none)."""
+    if x.size <= 1:
+        return x.size == 1
+    bits = x.view(np.int64)
+    return bool((bits == bits.flat[0]).all())
