@@ -22,7 +22,7 @@ def drawbar_pull(hr, s, r, b, P, quadrature=None):
     ``quadrature`` None is the accurate model; :data:`tracopt.contact.SCAN_QUADRATURE`
     the cheap one of scans (~1e-5 relative).
     """
-    return evaluate("forces", hr * r, s, r, b, P, quadrature)[0]
+    return evaluate("dp", hr * r, s, r, b, P, quadrature)[0]
 
 
 def drawbar_pull_derivatives(hr, s, r, b, P):

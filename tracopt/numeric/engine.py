@@ -159,10 +159,27 @@ def _drawbar_pull_gradient(mode: Mode, quadrature: QuadratureOptions | None) -> 
                        ["DP", "DP_h", "DP_s"])
 
 
+def drawbar_pull_function(mode: Mode | str = "general",
+                           quadrature: QuadratureOptions | None = DEFAULT_QUADRATURE
+                           ) -> ca.Function:
+    """``casadi.Function`` (h, s, r, b, soil) -> ``DP`` alone: the drawbar pull of
+    :func:`tracopt.model.contact.force_function` without the instructions that only Fz,
+    T and the angles need (~13 % fewer with the scans' quadrature), the same numbers."""
+    return _drawbar_pull_function(Mode.of(mode), quadrature)
+
+
+@cache
+def _drawbar_pull_function(mode: Mode, quadrature: QuadratureOptions | None) -> ca.Function:
+    h, s, r, b, p, dp = _drawbar_pull_symbols(mode, quadrature)
+    return ca.Function(f"tracopt_dp_{mode.value}", [h, s, r, b, p], [dp],
+                       ["h", "s", "r", "b", "soil"], ["DP"])
+
+
 #: kind -> (function factory (mode, quadrature), number of outputs)
 _KINDS = {
     "layout": (lambda mode, quadrature: layout_function(), 1),
     "forces": (force_function, 5),
+    "dp": (drawbar_pull_function, 1),
     "load": (load_function, 2),
     "dp_derivatives": (drawbar_pull_derivatives, 6),
     "dp_slip_derivatives": (drawbar_pull_slip_derivatives, 3),
@@ -176,8 +193,8 @@ def evaluate(kind: str, sinkage, slip, radius, width, soil,
 
     Parameters
     ----------
-    kind : {"forces", "load", "dp_derivatives", "dp_slip_derivatives", "dp_gradient"}
-        Outputs (DP, Fz, T, theta_f, theta_m), (Fz, dFz/dh), DP with its first and
+    kind : {"forces", "dp", "load", "dp_derivatives", "dp_slip_derivatives", "dp_gradient"}
+        Outputs (DP, Fz, T, theta_f, theta_m), (DP,), (Fz, dFz/dh), DP with its first and
         second derivatives in (h, s) (see :func:`drawbar_pull_derivatives`), or DP with
         its first and second derivatives in s (:func:`drawbar_pull_slip_derivatives`),
         or DP with its gradient in (h, s) (:func:`drawbar_pull_gradient`).
@@ -236,6 +253,14 @@ def evaluate(kind: str, sinkage, slip, radius, width, soil,
 def _run(kind, mode, quadrature, idx, columns, out):
     """Evaluate ``kind`` of ``mode`` at the states ``idx`` into the columns ``out[:, idx]``."""
     if idx.size == 0:
+        return
+    if kind == "dp" and mode is not Mode.DRIVING:
+        # braking layouts: DP of the forces kernels (the same numbers; a DP-only kernel
+        # for each of the four layouts would save ~10 % of rarer calls for minutes of
+        # compilation)
+        full = np.empty((_KINDS["forces"][1], out.shape[1]))
+        _run("forces", mode, quadrature, idx, columns, full)
+        out[0, idx] = full[0, idx]
         return
     cols, const = columns
     n_out = out.shape[0]
