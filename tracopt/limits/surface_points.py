@@ -17,7 +17,7 @@ from ..model.soil import Soil
 from ..model.wheel import Wheel
 from .certify import confirm_no_limit, confirm_no_traction, settle
 from .result import MAX_RATIO, TractiveLimitError
-from .scan import bracket, drawbar_pull, scan
+from .scan import drawbar_pull, scan
 from .slip import slip_grid
 from .tractive import tractive_limit
 
@@ -58,8 +58,7 @@ def _solve_chunk(r, b, P, lo, hi, scan_slips):
     """
     t0 = time.perf_counter()
     slips = slip_grid(lo, hi, scan_slips)
-    grid = scan(r, b, P, COARSE_RATIOS, slips, SCAN_QUADRATURE)
-    m, status = bracket(grid, COARSE_RATIOS)
+    m, status, row_m = last_nonnegative_row(r, b, P, slips)
     st = status.astype(object)
     hr = np.full(r.size, np.nan)
     s = np.full(r.size, np.nan)
@@ -69,7 +68,7 @@ def _solve_chunk(r, b, P, lo, hi, scan_slips):
     if idx.size:
         mi = m[idx]
         a_lo, a_hi = COARSE_RATIOS[mi], COARSE_RATIOS[mi + 1]
-        s0 = slips[np.argmax(grid[idx, mi, :], axis=1)]
+        s0 = slips[np.argmax(row_m[idx], axis=1)]
         ri, bi, Pi = r[idx], b[idx], P[idx]
         for _ in range(BISECTIONS):  # narrow the bracket of max_s DP >= 0
             mid = 0.5 * (a_lo + a_hi)
@@ -95,6 +94,40 @@ def _solve_chunk(r, b, P, lo, hi, scan_slips):
     t3 = time.perf_counter()
     t = {"scan": t1 - t0, "settle": t2 - t1, "status": t3 - t2}
     return hr, s, st, t
+
+
+#: Coarse rows evaluated a round by :func:`last_nonnegative_row`, from the top.
+ROWS_A_ROUND = 3
+
+
+def last_nonnegative_row(r, b, P, slips):
+    """The bracket of the coarse scan of N problems: the index m of the last coarse
+    ratio with max_s DP >= 0 (cheap quadrature), the status ("ok", "no-limit",
+    "no-traction") and DP at the slips of row m (NaN where there is none).
+
+    The same m and statuses as :func:`tracopt.limits.scan.bracket` of the whole scan:
+    the rows are evaluated from the top, :data:`ROWS_A_ROUND` a round, and a problem
+    stops at its first nonnegative row (the rows below the last nonnegative one cannot
+    change it); a problem without traction evaluates every row.
+    """
+    n, last = r.size, COARSE_RATIOS.size - 1
+    m = np.full(n, -1)
+    row_m = np.full((n, slips.size), np.nan)
+    todo = np.arange(n)
+    top = last + 1
+    while top > 0 and todo.size:
+        rows = np.arange(max(top - ROWS_A_ROUND, 0), top)
+        vals = scan(r[todo], b[todo], P[todo], COARSE_RATIOS[rows], slips, SCAN_QUADRATURE)
+        nonneg = vals.max(axis=-1) >= 0  # (points, rows)
+        has = nonneg.any(axis=1)
+        j = rows.size - 1 - np.argmax(nonneg[:, ::-1], axis=1)  # the highest nonneg row
+        hit = np.flatnonzero(has)
+        m[todo[hit]] = rows[j[hit]]
+        row_m[todo[hit]] = vals[hit, j[hit], :]
+        todo = todo[~has]
+        top = rows[0]
+    status = np.where(m < 0, "no-traction", np.where(m == last, "no-limit", "ok"))
+    return m, status, row_m
 
 
 #: Points of a line solved by the full method before the neighbour start: every
