@@ -323,6 +323,15 @@ def _refine(cells, ra, rb, hr, r, b, P, lo):
     return new, pts, (prob, pf)
 
 
+#: A cell is split past the edge of its uncovered part next to its better end, at this
+#: multiple of that end's reach: near a worst slip in a certificate, where DP is ~ -tol
+#: |dDP/dh| and falls away quadratically, a point at 1.7 times the reach still covers
+#: back to the edge under the curvature bound and reaches farther ahead (interior worst
+#: slips of the 40^3 benchmark surface: 14.4 evaluations a certificate instead of 15.9;
+#: from 2.0 on gaps are left and it costs more again).
+OVERSHOOT = 1.7
+
+
 def _split_points(ca, cb, fa, fb, sa, sb, qa, qb, ra, rb):
     """Points at which to split the open cells, and the cell each belongs to.
 
@@ -333,10 +342,11 @@ def _split_points(ca, cb, fa, fb, sa, sb, qa, qb, ra, rb):
     any other cell at the edge of its uncovered part [a + reach_a, b - reach_b] next to
     its better end (the end whose bound is the weakest: next to a worst slip, where DP
     is within tol |dDP/dh| of 0 in a certificate, the reaches grow geometrically from
-    there), and also at its middle when that part is more than half the cell. The other
-    edge would mostly be covered by the new point's reach: splitting at one edge a round
-    takes more rounds but fewer evaluations (8.5 instead of 11.2 a point for the
-    certificates of the 40^3 benchmark surface).
+    there), placed :data:`OVERSHOOT` times that end's reach from it, and also at its
+    middle when that part is more than half the cell. The other edge would mostly be
+    covered by the new point's reach: splitting at one edge a round takes more rounds
+    but fewer evaluations (8.5 instead of 11.2 a point for the certificates of the 40^3
+    benchmark surface).
     """
     ga, gb = ca + ra, cb - rb
     width = cb - ca
@@ -354,7 +364,12 @@ def _split_points(ca, cb, fa, fb, sa, sb, qa, qb, ra, rb):
     pad = 1e-3 * inner
     newton = np.clip(newton, ga + pad, gb - pad)
     idx = np.arange(ca.size)
-    edge = np.where(fa >= fb, ga, gb)
+    # past the edge by OVERSHOOT times the better end's reach (at most to the middle of
+    # the uncovered part): the new point's bound also reaches back over the gap left
+    mid = 0.5 * (ga + gb)
+    edge = np.where(fa >= fb, np.minimum(ca + OVERSHOOT * ra, mid),
+                    np.maximum(cb - OVERSHOOT * rb, mid))
+    edge = np.where(inner > 0, edge, np.where(fa >= fb, ga, gb))
     pts = [newton[bracket], edge[~bracket]]
     owner = [idx[bracket], idx[~bracket]]
     wide = ~bracket & (inner > 0.5 * width)
