@@ -29,8 +29,8 @@ from .result import MAX_RATIO, MIN_RATIO, TOLERANCE
 from .scan import (
     SCAN_RATIOS,
     drawbar_pull,
-    drawbar_pull_derivatives,
     drawbar_pull_gradient,
+    drawbar_pull_kkt,
     expand,
 )
 from .slip import maximise_over_slip
@@ -145,7 +145,7 @@ def _kkt_derivatives(hr, s, lo, hi, r, b, P):
         inward = end & ~(((s <= lo + 1e-10) & (d_s <= 0)) | ((s >= hi - 1e-10) & (d_s >= 0)))
         k = np.flatnonzero(~end | inward)
         if k.size:
-            dp[k], d_h[k], d_s[k], _, d_hs[k], d_ss[k] = drawbar_pull_derivatives(
+            dp[k], d_h[k], d_s[k], d_hs[k], d_ss[k] = drawbar_pull_kkt(
                 hr[k], s[k], r[k], b[k], P[k])
     return dp, d_h, d_s, d_hs, d_ss
 

@@ -35,6 +35,13 @@ def drawbar_pull_derivatives(hr, s, r, b, P):
     return dp, d_h * r, d_s, d_hh * r * r, d_hs * r, d_ss
 
 
+def drawbar_pull_kkt(hr, s, r, b, P):
+    """DP, dDP/d(h/r), dDP/ds, d2DP/d(h/r)ds and d2DP/ds2 on the accurate model (exact):
+    :func:`drawbar_pull_derivatives` without d2DP/d(h/r)2, for the KKT polish."""
+    dp, d_h, d_s, d_hs, d_ss = evaluate("dp_kkt", hr * r, s, r, b, P)
+    return dp, d_h * r, d_s, d_hs * r, d_ss
+
+
 def drawbar_pull_slip_derivatives(hr, s, r, b, P):
     """DP, dDP/ds and d2DP/ds2 on the accurate model (exact, from the symbolic model):
     what the branch and bound over slip needs, cheaper than

@@ -175,11 +175,37 @@ def _drawbar_pull_function(mode: Mode, quadrature: QuadratureOptions | None) -> 
                        ["h", "s", "r", "b", "soil"], ["DP"])
 
 
+def drawbar_pull_kkt(mode: Mode | str = "general",
+                     quadrature: QuadratureOptions | None = DEFAULT_QUADRATURE) -> ca.Function:
+    """``casadi.Function`` (h, s, r, b, soil) -> ``DP``, ``DP_h``, ``DP_s``, ``DP_hs``,
+    ``DP_ss`` (exact AD): the KKT Newton step of the limit polish
+    (:func:`tracopt.limits.certify.polish`), :func:`drawbar_pull_derivatives` without
+    d2DP/dh2 (one derivative sweep of the gradient instead of two)."""
+    return _drawbar_pull_kkt(Mode.of(mode), quadrature)
+
+
+@cache
+def _drawbar_pull_kkt(mode: Mode, quadrature: QuadratureOptions | None) -> ca.Function:
+    h, s, r, b, p, dp = _drawbar_pull_symbols(mode, quadrature)
+    grad = ca.gradient(dp, ca.vertcat(h, s))
+    d_s = ca.jacobian(grad, s)
+    return ca.Function(f"tracopt_dpkkt_{mode.value}", [h, s, r, b, p],
+                       [dp, grad[0], grad[1], d_s[0], d_s[1]], ["h", "s", "r", "b", "soil"],
+                       ["DP", "DP_h", "DP_s", "DP_hs", "DP_ss"])
+
+
+#: Kinds built for driving slips only: at braking layouts their outputs are these rows
+#: of another kind's (the same numbers; their own kernels for the four braking layouts
+#: would save a fraction of rarer calls for minutes of compilation each).
+_DRIVING_ONLY = {"dp": ("forces", [0]), "dp_kkt": ("dp_derivatives", [0, 1, 2, 4, 5])}
+
+
 #: kind -> (function factory (mode, quadrature), number of outputs)
 _KINDS = {
     "layout": (lambda mode, quadrature: layout_function(), 1),
     "forces": (force_function, 5),
     "dp": (drawbar_pull_function, 1),
+    "dp_kkt": (drawbar_pull_kkt, 5),
     "load": (load_function, 2),
     "dp_derivatives": (drawbar_pull_derivatives, 6),
     "dp_slip_derivatives": (drawbar_pull_slip_derivatives, 3),
@@ -193,9 +219,11 @@ def evaluate(kind: str, sinkage, slip, radius, width, soil,
 
     Parameters
     ----------
-    kind : {"forces", "dp", "load", "dp_derivatives", "dp_slip_derivatives", "dp_gradient"}
+    kind : {"forces", "dp", "load", "dp_derivatives", "dp_kkt", "dp_slip_derivatives", \
+"dp_gradient"}
         Outputs (DP, Fz, T, theta_f, theta_m), (DP,), (Fz, dFz/dh), DP with its first and
-        second derivatives in (h, s) (see :func:`drawbar_pull_derivatives`), or DP with
+        second derivatives in (h, s) (see :func:`drawbar_pull_derivatives`; "dp_kkt"
+        without d2DP/dh2, :func:`drawbar_pull_kkt`), or DP with
         its first and second derivatives in s (:func:`drawbar_pull_slip_derivatives`),
         or DP with its gradient in (h, s) (:func:`drawbar_pull_gradient`).
     sinkage, slip, radius, width : array_like
@@ -254,13 +282,11 @@ def _run(kind, mode, quadrature, idx, columns, out):
     """Evaluate ``kind`` of ``mode`` at the states ``idx`` into the columns ``out[:, idx]``."""
     if idx.size == 0:
         return
-    if kind == "dp" and mode is not Mode.DRIVING:
-        # braking layouts: DP of the forces kernels (the same numbers; a DP-only kernel
-        # for each of the four layouts would save ~10 % of rarer calls for minutes of
-        # compilation)
-        full = np.empty((_KINDS["forces"][1], out.shape[1]))
-        _run("forces", mode, quadrature, idx, columns, full)
-        out[0, idx] = full[0, idx]
+    if kind in _DRIVING_ONLY and mode is not Mode.DRIVING:
+        other, rows = _DRIVING_ONLY[kind]
+        full = np.empty((_KINDS[other][1], out.shape[1]))
+        _run(other, mode, quadrature, idx, columns, full)
+        out[:, idx] = full[rows][:, idx]
         return
     cols, const = columns
     n_out = out.shape[0]
