@@ -49,6 +49,22 @@ def test_bound_holds_for_reference_finite_differences():
             assert second <= m + 1e-5 * abs(fz), (k, s, second, m)
 
 
+@pytest.mark.parametrize("n_slip", [0.0, 0.4])
+def test_compiled_bound_is_the_numpy_formula(n_slip, monkeypatch):
+    # the kernel of slip_curvature_bound against the same formula in numpy (the path a
+    # copy of the nodes takes), with and without a slip-dependent exponent
+    s = np.linspace(0.0, 1.0, 9)
+    p = P.copy()
+    p[:, 8] = n_slip * RNG.uniform(-1.0, 1.0, len(CASES))
+    args = (HR[:, None], s[None, :], R[:, None], B[:, None], p[:, None, :])
+    compiled = cv.slip_curvature_bound(*args)
+    monkeypatch.setattr(cv, "_T", cv._T.copy())
+    numpy = cv.slip_curvature_bound(*args)
+    assert np.all(np.isfinite(compiled))
+    scale = np.abs(numpy).max(axis=1, keepdims=True)  # a value near 0 cancels terms
+    assert np.max(np.abs(compiled - numpy) / scale) < 1e-10
+
+
 def test_bound_quadrature_and_variation_in_slip_are_inside_safety():
     # 16 mapped Gauss-Legendre nodes against 200; the largest M over a cell of 9 slips
     # against its end values (the module claims < 0.4 % and < 1e-4, SAFETY = 1.25)

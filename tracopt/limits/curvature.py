@@ -51,7 +51,13 @@ References
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
+import casadi as ca
 import numpy as np
+
+from ..model.soil import SOIL_PARAMETERS
+from ..numeric.engine import evaluate, has_kind, register_kind
 
 #: Factor on the computed bound: covers its own quadrature (< 0.3 % with the nodes
 #: below), its variation inside a grid cell (< 1e-4) and the deviation of the compiled
@@ -65,6 +71,8 @@ SAFETY = 1.25
 _NODES, _WEIGHTS = np.polynomial.legendre.leggauss(16)
 _T = 0.5 * (_NODES + 1.0)
 _MAP = 3.0
+#: The nodes the compiled kernel is built with (a test may set others on the module).
+_KERNEL_T, _KERNEL_WEIGHTS = _T, _WEIGHTS
 
 
 def slip_curvature_bound(hr, s, r, b, P) -> np.ndarray:
@@ -84,7 +92,11 @@ def slip_curvature_bound(hr, s, r, b, P) -> np.ndarray:
     Returns
     -------
     ndarray [N]
-        The bound of the module notes (without :data:`SAFETY`), broadcast shape.
+        The bound of the module notes (without :data:`SAFETY`), broadcast shape. Computed
+        by a compiled kernel of the same formula (:func:`curvature_function`, through
+        :func:`tracopt.numeric.engine.evaluate`; equal to the numpy form to ~1e-13
+        relative, tests/test_limits_curvature.py), or in numpy where the nodes differ
+        from the kernel's (a test's own quadrature).
 
     Examples
     --------
@@ -95,46 +107,92 @@ def slip_curvature_bound(hr, s, r, b, P) -> np.ndarray:
     (True, True)
     """
     P = np.asarray(P, float)
-    n0, k_c, k_phi, phi, c1, c2 = (P[..., i] for i in (0, 1, 2, 4, 6, 7))
     hr, s, r, b = (np.asarray(x, float) for x in (hr, s, r, b))
+    n1 = P[..., 8] if P.shape[-1] > 8 else np.zeros(P.shape[:-1])
+    front = bool(np.any(n1 != 0.0))
+    if _T is _KERNEL_T and _WEIGHTS is _KERNEL_WEIGHTS:
+        kind = _KINDS[front]
+        if not has_kind(kind):
+            register_kind(kind, lambda mode, quadrature, f=front: curvature_function(f), 1)
+        return evaluate(kind, hr, s, r, b, P)[0]
+    cols = [P[..., i] for i in (0, 1, 2, 4, 6, 7)] + [n1]
+    tm, tj = _T**_MAP, _MAP * 0.5 * _T ** (_MAP - 1) * _WEIGHTS
+    return _bound(hr, s, r, b, cols, _NUMPY, tm, tj, front)
+
+
+#: Engine kinds of the compiled bound: without and with the front region of n(s).
+_KINDS = {False: "slip_curvature_bound", True: "slip_curvature_bound_ns"}
+
+
+#: The operations of :func:`_bound` on numpy arrays (the nodes on a new last axis) and
+#: on CasADi SX scalars (the nodes as a row).
+_NUMPY = SimpleNamespace(sin=np.sin, cos=np.cos, exp=np.exp, log=np.log, tan=np.tan,
+                         arccos=np.arccos, maximum=np.maximum,
+                         node=lambda x: np.asarray(x)[..., None],
+                         total=lambda x: x.sum(axis=-1))
+_CASADI = SimpleNamespace(sin=ca.sin, cos=ca.cos, exp=ca.exp, log=ca.log, tan=ca.tan,
+                          arccos=ca.acos, maximum=ca.fmax, node=lambda x: x, total=ca.sum2)
+
+
+def _bound(hr, s, r, b, cols, xp, tm, tj, front: bool):
+    """The bound M of the module notes, written once for numpy arrays and CasADi SX.
+
+    ``cols`` are the soil parameters (n, k_c, k_phi, phi, c1, c2, n_slip_driving); ``tm``
+    and ``tj`` the mapped nodes t^3 on [0, 1] and their weights times the map's
+    derivative; ``front``: add the front region (a slip-dependent exponent).
+    """
+    n0, k_c, k_phi, phi, c1, c2, n1 = cols
     # n(s) = n + n_slip_driving s at driving slips (Soil, Ding et al. 2011); zero: the paper
-    n1 = P[..., 8] if P.shape[-1] > 8 else np.zeros_like(n0)
     n = n0 + n1 * s
-    tf = np.arccos(1.0 - hr)
+    tf = xp.arccos(1.0 - hr)
     u = (c1 + c2 * s) * tf  # theta_m
     du = c2 * tf  # d theta_m / ds
     k = (k_c / b + k_phi) * r**n
-    tf_, u_, du_, k_, n_, n1_, r_ = (np.asarray(x)[..., None] for x in (tf, u, du, k, n, n1, r))
-    tan_phi = np.tan(phi)[..., None]
-    theta = u_ * _T**_MAP
-    jac = u_ * (_MAP * 0.5) * _T ** (_MAP - 1) * _WEIGHTS
+    tf_, u_, du_, k_, n_, n1_, r_ = (xp.node(x) for x in (tf, u, du, k, n, n1, r))
+    tan_phi = xp.node(xp.tan(phi))
+    theta = u_ * tm
+    jac = u_ * tj
     e = theta * ((tf_ - u_) / u_)  # theta_f - psi, psi the mapped angle of the rear region
-    sin_p, cos_p = np.sin(tf_ - e), np.cos(tf_ - e)
-    C = 2.0 * np.sin(tf_ - 0.5 * e) * np.sin(0.5 * e)  # cos(psi) - cos(theta_f) > 0
+    sin_p, cos_p = xp.sin(tf_ - e), xp.cos(tf_ - e)
+    C = 2.0 * xp.sin(tf_ - 0.5 * e) * xp.sin(0.5 * e)  # cos(psi) - cos(theta_f) > 0
     psi_u = theta * (tf_ / u_**2)
     psi_uu = -2.0 * psi_u / u_
     # sigma = k C^n = (k_c/b + k_phi) (r C)^n(s); with q = C_u / C (d/d theta_m at fixed
     # theta) and L = ln(r C): d ln(sigma)/ds = a = n1 L + n q u', and
     # sigma_ss = sigma (a^2 + a_s), a_s = 2 n1 q u' + n u'^2 dq/du, sigma_s^2/sigma = sigma a^2
-    sigma = k_ * np.exp(n_ * np.log(C))
+    sigma = k_ * xp.exp(n_ * xp.log(C))
     q = -sin_p * psi_u / C
     q_u = (-(cos_p * psi_u**2 + sin_p * psi_uu) * C - (sin_p * psi_u) ** 2) / C**2
-    a = n1_ * np.log(r_ * C) + n_ * q * du_
+    a = n1_ * xp.log(r_ * C) + n_ * q * du_
     a_s = 2.0 * n1_ * q * du_ + n_ * du_**2 * q_u
     sig_ss, sig_s2 = sigma * (a**2 + a_s), sigma * a**2
-    integrand = tan_phi * np.cos(theta) * np.maximum(sig_ss, sig_s2) - sig_ss * np.sin(theta)
-    rear = (integrand * jac).sum(axis=-1)
-    front = 0.0
-    if np.any(n1 != 0.0):  # the front region: sigma depends on s through n(s) only
+    integrand = tan_phi * xp.cos(theta) * xp.maximum(sig_ss, sig_s2) - sig_ss * xp.sin(theta)
+    rear = xp.total(integrand * jac)
+    out = rear
+    if front:  # the front region: sigma depends on s through n(s) only
         gap = tf_ - u_
-        th = tf_ - gap * _T**_MAP
-        jf = gap * _MAP * _T ** (_MAP - 1) * 0.5 * _WEIGHTS
-        Cf = 2.0 * np.sin(0.5 * (tf_ + th)) * np.sin(0.5 * (tf_ - th))
-        sig_f = k_ * np.exp(n_ * np.log(Cf)) * (n1_ * np.log(r_ * Cf)) ** 2  # = sigma_ss
-        front = (sig_f * (tan_phi * np.cos(th) - np.sin(th)) * jf).sum(axis=-1)
-    c_u = 2.0 * np.sin(0.5 * (tf + u)) * np.sin(0.5 * (tf - u))  # cos(theta_m) - cos(theta_f)
-    boundary = du**2 * k * n * c_u ** (n - 1) * np.sin(u) ** 2 * tf / u
-    return r * b * (rear + front + boundary)
+        th = tf_ - gap * tm
+        jf = gap * tj
+        Cf = 2.0 * xp.sin(0.5 * (tf_ + th)) * xp.sin(0.5 * (tf_ - th))
+        sig_f = k_ * xp.exp(n_ * xp.log(Cf)) * (n1_ * xp.log(r_ * Cf)) ** 2  # = sigma_ss
+        out = out + xp.total(sig_f * (tan_phi * xp.cos(th) - xp.sin(th)) * jf)
+    c_u = 2.0 * xp.sin(0.5 * (tf + u)) * xp.sin(0.5 * (tf - u))  # cos(theta_m) - cos(theta_f)
+    boundary = du**2 * k * n * c_u ** (n - 1) * xp.sin(u) ** 2 * tf / u
+    return r * b * (out + boundary)
+
+
+def curvature_function(front: bool = False) -> ca.Function:
+    """The bound M as a ``casadi.Function`` (hr, s, r, b, soil) -> M (SX), for a compiled
+    kernel: the formula of :func:`_bound` with this module's nodes; ``front`` adds the
+    front region of a slip-dependent exponent."""
+    hr, s, r, b = (ca.SX.sym(x) for x in ("hr", "s", "r", "b"))
+    p = ca.SX.sym("soil", len(SOIL_PARAMETERS))
+    cols = [p[i] for i in (0, 1, 2, 4, 6, 7, 8)]
+    tm = ca.DM(_KERNEL_T**_MAP).T
+    tj = ca.DM(_MAP * 0.5 * _KERNEL_T ** (_MAP - 1) * _KERNEL_WEIGHTS).T
+    m = _bound(hr, s, r, b, cols, _CASADI, tm, tj, front)
+    name = "tracopt_slip_curvature" + ("_ns" if front else "")
+    return ca.Function(name, [hr, s, r, b, p], [m], ["hr", "s", "r", "b", "soil"], ["M"])
 
 
 def cell_curvature_bound(m_left, m_right) -> np.ndarray:

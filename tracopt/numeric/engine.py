@@ -213,6 +213,22 @@ _KINDS = {
 }
 
 
+def register_kind(kind: str, factory, n_outputs: int) -> None:
+    """Add a kind to :func:`evaluate`: ``factory(mode, quadrature)`` returns a
+    ``casadi.Function`` (SX) of (h, s, r, b, soil) with ``n_outputs`` scalar outputs
+    (a higher layer's formula, e.g. :mod:`tracopt.limits.curvature`'s bound; the first
+    input need not be a sinkage). A kind is registered once; a name already taken is a
+    ValueError."""
+    if kind in _KINDS:
+        raise ValueError(f"engine kind {kind!r} exists")
+    _KINDS[kind] = (factory, n_outputs)
+
+
+def has_kind(kind: str) -> bool:
+    """Whether :func:`evaluate` knows ``kind``."""
+    return kind in _KINDS
+
+
 def evaluate(kind: str, sinkage, slip, radius, width, soil,
              quadrature: QuadratureOptions | None = DEFAULT_QUADRATURE) -> list[np.ndarray]:
     """Evaluate the compiled model elementwise on broadcast arrays.
