@@ -9,6 +9,8 @@ from test_limits_random import draw_cases, params_of
 
 import tracopt.limits.curvature as cv
 from tracopt.limits.slip import maximise_over_slip
+from tracopt.limits.surface_points import proven_negative
+from tracopt.model.contact import SCAN_QUADRATURE
 from tracopt.numeric.engine import evaluate
 
 CASES = draw_cases(300, seed=5)
@@ -47,6 +49,33 @@ def test_bound_holds_for_reference_finite_differences():
             m = float(cv.slip_curvature_bound(HR[k], s, wheel.radius, wheel.width,
                                               soil.parameter_vector()))
             assert second <= m + 1e-5 * abs(fz), (k, s, second, m)
+
+
+def test_bound_holds_for_the_scan_quadrature():
+    # the coarse rows of surfaces are proven negative with M on the cheap quadrature of
+    # scans (tracopt.limits.surface_points.proven_negative): its exact second derivative
+    # satisfies the bound too, on 300 wheels x 41 slips
+    s = np.linspace(0.0, 1.0, 41)
+    d_ss = evaluate("dp_derivatives", (HR * R)[:, None], s[None, :], R[:, None], B[:, None],
+                    P[:, None, :], SCAN_QUADRATURE)[5]
+    m = cv.slip_curvature_bound(HR[:, None], s[None, :], R[:, None], B[:, None], P[:, None, :])
+    fz = np.abs(evaluate("forces", HR * R, 0.5, R, B, P)[1])[:, None]
+    assert np.all(d_ss <= m + 1e-9 * fz)
+
+
+@pytest.mark.parametrize("lo,hi", [(0.0, 1.0), (0.2, 0.6)])
+@pytest.mark.parametrize("shift", [0.0, 0.1, 0.3])
+def test_rows_proven_negative_are_negative_on_a_dense_grid(lo, hi, shift):
+    # a proof of proven_negative against 2001 slips of the same (scan) model; most rows
+    # that are negative are proven, none that is not
+    hr = np.clip(HR + shift, 1e-4, 0.995)
+    proven = proven_negative(hr, R, B, P, lo, hi)
+    s = np.linspace(lo, hi, 2001)
+    dense = evaluate("dp", (hr * R)[:, None], s[None, :], R[:, None], B[:, None],
+                     P[:, None, :], SCAN_QUADRATURE)[0].max(axis=1)
+    assert not np.any(proven & (dense >= 0))
+    assert proven.sum() >= 0.9 * (dense < 0).sum() > 0
+    assert not proven_negative(hr, R, B, P, -0.5, 0.5).any()  # braking: never
 
 
 @pytest.mark.parametrize("n_slip", [0.0, 0.4])

@@ -15,10 +15,12 @@ import numpy as np
 from ..model.contact import SCAN_QUADRATURE
 from ..model.soil import Soil
 from ..model.wheel import Wheel
+from ..numeric.engine import evaluate
 from .certify import confirm_no_limit, confirm_no_traction, settle
+from .curvature import cell_curvature_bound, slip_curvature_bound
 from .result import MAX_RATIO, TractiveLimitError
-from .scan import drawbar_pull, scan
-from .slip import slip_grid
+from .scan import drawbar_pull
+from .slip import _reach, slip_grid
 from .tractive import tractive_limit
 
 #: The coarse rows of a neighbour start begin at the cell of (prediction - this margin).
@@ -58,7 +60,7 @@ def _solve_chunk(r, b, P, lo, hi, scan_slips):
     """
     t0 = time.perf_counter()
     slips = slip_grid(lo, hi, scan_slips)
-    m, status, row_m = last_nonnegative_row(r, b, P, slips)
+    m, status, row_m = last_nonnegative_row(r, b, P, slips, lo, hi)
     st = status.astype(object)
     hr = np.full(r.size, np.nan)
     s = np.full(r.size, np.nan)
@@ -96,11 +98,57 @@ def _solve_chunk(r, b, P, lo, hi, scan_slips):
     return hr, s, st, t
 
 
+def proven_negative(hr, r, b, P, lo, hi):
+    """Where DP(h/r, s) < 0 at every slip of [lo, hi] on the scans' model
+    (:data:`tracopt.model.contact.SCAN_QUADRATURE`) is proven by the curvature bound:
+    DP <= DP(hi) + DP'(hi)(s - hi) + M (s - hi)^2 / 2 (M of
+    :mod:`tracopt.limits.curvature` at the two ends, times its SAFETY, as in the branch and
+    bound over slip) stays below 0 over the interval, or with the same bound from lo it
+    covers the rest. A row of the coarse scan proven so is negative at its scan slips
+    too; False (not proven) decides nothing.
+
+    Only for driving intervals (0 <= lo < hi) and a constant sinkage exponent; False
+    elsewhere. DP and dDP/ds at hi for every problem, at lo only where hi alone does
+    not suffice (~20 % of the rows above a limit on the 40^3 benchmark surface; 4 % are
+    not proven).
+    """
+    n = np.size(hr)
+    out = np.zeros(n, bool)
+    if n == 0 or not 0.0 <= lo < hi or (P.shape[-1] > 8 and np.any(P[:, 8] != 0.0)):
+        return out
+    m = cell_curvature_bound(slip_curvature_bound(hr, lo, r, b, P),
+                             slip_curvature_bound(hr, hi, r, b, P))
+    f1, _, d1 = evaluate("dp_gradient", hr * r, hi, r, b, P, SCAN_QUADRATURE)
+    reach = _reach(f1, -d1, m, 0.0)
+    out = reach > hi - lo
+    k = np.flatnonzero(~out & (f1 < 0))
+    if k.size:
+        f0, _, d0 = evaluate("dp_gradient", hr[k] * r[k], lo, r[k], b[k], P[k],
+                             SCAN_QUADRATURE)
+        out[k] = (f0 < 0) & (_reach(f0, d0, m[k], 0.0) + reach[k] > hi - lo)
+    return out
+
+
+def _row_values(hr, r, b, P, slips, lo, hi, prove):
+    """DP of the coarse rows ``hr`` (one a problem) at the scan slips, NaN where
+    :func:`proven_negative` proved a row negative (tried where ``prove``)."""
+    vals = np.full((np.size(hr), slips.size), np.nan)
+    proven = np.zeros(np.size(hr), bool)
+    k = np.flatnonzero(prove)
+    if k.size:
+        proven[k] = proven_negative(hr[k], r[k], b[k], P[k], lo, hi)
+    k = np.flatnonzero(~proven)
+    if k.size:
+        vals[k] = drawbar_pull(hr[k][:, None], slips[None, :], r[k][:, None], b[k][:, None],
+                               P[k][:, None, :], SCAN_QUADRATURE)
+    return vals
+
+
 #: Coarse rows evaluated a round by :func:`last_nonnegative_row`, from the top.
 ROWS_A_ROUND = 3
 
 
-def last_nonnegative_row(r, b, P, slips):
+def last_nonnegative_row(r, b, P, slips, lo, hi):
     """The bracket of the coarse scan of N problems: the index m of the last coarse
     ratio with max_s DP >= 0 (cheap quadrature), the status ("ok", "no-limit",
     "no-traction") and DP at the slips of row m (NaN where there is none).
@@ -108,7 +156,9 @@ def last_nonnegative_row(r, b, P, slips):
     The same m and statuses as :func:`tracopt.limits.scan.bracket` of the whole scan:
     the rows are evaluated from the top, :data:`ROWS_A_ROUND` a round, and a problem
     stops at its first nonnegative row (the rows below the last nonnegative one cannot
-    change it); a problem without traction evaluates every row.
+    change it); a problem without traction evaluates every row. A row that
+    :func:`proven_negative` proves negative at every slip is not evaluated at the scan
+    slips (over [lo, hi]).
     """
     n, last = r.size, COARSE_RATIOS.size - 1
     m = np.full(n, -1)
@@ -117,8 +167,11 @@ def last_nonnegative_row(r, b, P, slips):
     top = last + 1
     while top > 0 and todo.size:
         rows = np.arange(max(top - ROWS_A_ROUND, 0), top)
-        vals = scan(r[todo], b[todo], P[todo], COARSE_RATIOS[rows], slips, SCAN_QUADRATURE)
-        nonneg = vals.max(axis=-1) >= 0  # (points, rows)
+        pt = np.repeat(todo, rows.size)
+        vals = _row_values(np.tile(COARSE_RATIOS[rows], todo.size), r[pt], b[pt], P[pt],
+                           slips, lo, hi, np.ones(pt.size, bool))
+        vals = vals.reshape(todo.size, rows.size, slips.size)
+        nonneg = vals.max(axis=-1) >= 0  # (points, rows); NaN (proven < 0) is not
         has = nonneg.any(axis=1)
         j = rows.size - 1 - np.argmax(nonneg[:, ::-1], axis=1)  # the highest nonneg row
         hit = np.flatnonzero(has)
@@ -219,8 +272,10 @@ def _neighbour_step(r, b, P, hr_pred, s_pred, lo, hi, scan_slips, t):
     pt = np.repeat(np.arange(n), counts)
     first = np.concatenate([[0], np.cumsum(counts)[:-1]])
     row = m_lo[pt] + (np.arange(pt.size) - first[pt])
-    vals = drawbar_pull(COARSE_RATIOS[row][:, None], slips[None, :], r[pt][:, None],
-                        b[pt][:, None], P[pt][:, None, :], SCAN_QUADRATURE)
+    # rows above the prediction's cell are tried by the curvature bound first
+    m_pred = np.searchsorted(COARSE_RATIOS, hr_pred, side="right") - 1
+    above = ~(row <= m_pred[pt])  # NaN prediction: m_pred = last, nothing above
+    vals = _row_values(COARSE_RATIOS[row], r[pt], b[pt], P[pt], slips, lo, hi, above)
     nonneg = vals.max(axis=1) >= 0
     m = np.full(n, -1)
     np.maximum.at(m, pt[nonneg], row[nonneg])  # the last coarse ratio with max_s DP >= 0
