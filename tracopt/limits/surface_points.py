@@ -259,6 +259,50 @@ def solve_lines(r, b, P, axis, lo, hi, scan_slips, soil, t):
     return hr, s, st, ipopt
 
 
+def _neighbour_rows(r, b, P, hr_pred, s_pred, lo, hi, slips, m_lo, pt, row):
+    """The last coarse row with max_s DP >= 0 of each of N points among its rows ``row``
+    (of point ``pt``, from m_lo up to the top), and DP at the scan slips of the rows
+    evaluated there (NaN elsewhere); m = -1 where none is nonnegative.
+
+    The same m as evaluating every row at every scan slip: the rows from the
+    prediction's cell m_p up are decided first, those above m_p by
+    :func:`proven_negative` where it proves them negative, the row m_p by DP at the scan
+    slip nearest the predicted worst slip where that is >= 0 (the row is then nonnegative
+    without its other slips), every other row at its scan slips; the rows below m_p
+    (down to m_lo) only for the points where none of those is nonnegative (below the
+    last nonnegative row, a row cannot change it). Row m is evaluated at every scan slip
+    unless the predicted slip decided it.
+    """
+    n, last = r.size, COARSE_RATIOS.size - 1
+    # NaN prediction: searchsorted gives the end, m_p = last (every row below it later)
+    m_p = np.clip(np.searchsorted(COARSE_RATIOS, hr_pred, side="right") - 1, m_lo, last)
+    vals = np.full((pt.size, slips.size), np.nan)
+    nonneg = np.zeros(pt.size, bool)
+    probe = np.flatnonzero((row == m_p[pt]) & np.isfinite(s_pred[pt]))
+    if probe.size:
+        q = pt[probe]
+        j = np.abs(slips[None, :] - s_pred[q][:, None]).argmin(axis=1)
+        one = drawbar_pull(COARSE_RATIOS[row[probe]][:, None], slips[j][:, None],
+                           r[q][:, None], b[q][:, None], P[q][:, None, :],
+                           SCAN_QUADRATURE)[:, 0]
+        nonneg[probe] = one >= 0
+    first = np.flatnonzero((row >= m_p[pt]) & ~nonneg)
+    vals[first] = _row_values(COARSE_RATIOS[row[first]], r[pt[first]], b[pt[first]],
+                              P[pt[first]], slips, lo, hi, row[first] > m_p[pt[first]])
+    nonneg[first] = vals[first].max(axis=1) >= 0  # NaN (proven < 0) is not
+    m = np.full(n, -1)
+    np.maximum.at(m, pt[nonneg], row[nonneg])  # the last coarse ratio with max_s DP >= 0
+    below = np.flatnonzero((row < m_p[pt]) & (m[pt] < 0))
+    if below.size:
+        q = pt[below]
+        vals[below] = drawbar_pull(COARSE_RATIOS[row[below]][:, None], slips[None, :],
+                                   r[q][:, None], b[q][:, None], P[q][:, None, :],
+                                   SCAN_QUADRATURE)
+        hit = vals[below].max(axis=1) >= 0
+        np.maximum.at(m, q[hit], row[below][hit])
+    return m, vals
+
+
 def _neighbour_step(r, b, P, hr_pred, s_pred, lo, hi, scan_slips, t):
     """One point of each of N lines from a prediction: (h/r, slip, status), status
     "optimal", "no-limit" (confirmed) or "full" where the full method must decide."""
@@ -272,13 +316,7 @@ def _neighbour_step(r, b, P, hr_pred, s_pred, lo, hi, scan_slips, t):
     pt = np.repeat(np.arange(n), counts)
     first = np.concatenate([[0], np.cumsum(counts)[:-1]])
     row = m_lo[pt] + (np.arange(pt.size) - first[pt])
-    # rows above the prediction's cell are tried by the curvature bound first
-    m_pred = np.searchsorted(COARSE_RATIOS, hr_pred, side="right") - 1
-    above = ~(row <= m_pred[pt])  # NaN prediction: m_pred = last, nothing above
-    vals = _row_values(COARSE_RATIOS[row], r[pt], b[pt], P[pt], slips, lo, hi, above)
-    nonneg = vals.max(axis=1) >= 0
-    m = np.full(n, -1)
-    np.maximum.at(m, pt[nonneg], row[nonneg])  # the last coarse ratio with max_s DP >= 0
+    m, vals = _neighbour_rows(r, b, P, hr_pred, s_pred, lo, hi, slips, m_lo, pt, row)
     st = np.full(n, "full", dtype=object)
     hr, s = np.full(n, np.nan), np.full(n, np.nan)
     t1 = time.perf_counter()
