@@ -337,4 +337,6 @@ def _one_value(x: np.ndarray) -> bool:
     if x.size <= 1:
         return x.size == 1
     bits = x.view(np.int64)
+    if bits.flat[1] != bits.flat[0]:  # most arrays that vary: no pass over all of them
+        return False
     return bool((bits == bits.flat[0]).all())
