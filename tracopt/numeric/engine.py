@@ -271,10 +271,18 @@ def evaluate(kind: str, sinkage, slip, radius, width, soil,
     # for the SIMD kernels: a stride-0 view, never materialised as ``total`` values, and
     # read by the kernel with step 0 (the same numbers as the array would give)
     inputs = [np.asarray(x, dtype=float) for x in (sinkage, slip, radius, width)]
-    inputs += [soil[..., j] for j in range(n_par)]
     const = [_one_value(x) for x in inputs]
+    rows = soil.reshape(-1, n_par)  # the soil columns at once (a copy of the rows only)
+    if rows.shape[0] > 1:
+        bits = rows.view(np.int64)
+        const += (bits == bits[:1]).all(axis=0).tolist()
+    else:
+        const += [rows.shape[0] == 1] * n_par
     cols = [np.broadcast_to(np.array([x.flat[0]]), (total,)) if k
             else np.broadcast_to(x, shape).reshape(-1) for x, k in zip(inputs, const)]
+    cols += [np.broadcast_to(rows[:1, j], (total,)) if k
+             else np.broadcast_to(soil[..., j], shape).reshape(-1)
+             for j, k in enumerate(const[4:])]
     n_out = _KINDS[kind][1]
     out = np.empty((n_out, total))
     columns = (cols, const)
