@@ -268,8 +268,8 @@ def evaluate(kind: str, sinkage, slip, radius, width, soil,
     total = int(np.prod(shape, dtype=int))
     n_par = soil.shape[-1]
     # an input with one value for every state (bitwise: -0.0 is not 0.0) stays a scalar
-    # for the SIMD kernels: a stride-0 view, never materialised as ``total`` values, and
-    # read by the kernel with step 0 (the same numbers as the array would give)
+    # for the SIMD kernels: never materialised as ``total`` values, read by the kernel
+    # with step 0 (the same numbers as the array would give)
     inputs = [np.asarray(x, dtype=float) for x in (sinkage, slip, radius, width)]
     const = [_one_value(x) for x in inputs]
     rows = soil.reshape(-1, n_par)  # the soil columns at once (a copy of the rows only)
@@ -278,15 +278,15 @@ def evaluate(kind: str, sinkage, slip, radius, width, soil,
         const += (bits == bits[:1]).all(axis=0).tolist()
     else:
         const += [rows.shape[0] == 1] * n_par
-    cols = [np.broadcast_to(np.array([x.flat[0]]), (total,)) if k
-            else np.broadcast_to(x, shape).reshape(-1) for x, k in zip(inputs, const)]
-    cols += [np.broadcast_to(rows[:1, j], (total,)) if k
-             else np.broadcast_to(soil[..., j], shape).reshape(-1)
+    cols = [float(x.flat[0]) if k else _flat(x, shape) for x, k in zip(inputs, const)]
+    cols += [float(rows[0, j]) if k else _flat(soil[..., j], shape)
              for j, k in enumerate(const[4:])]
     n_out = _KINDS[kind][1]
     out = np.empty((n_out, total))
     columns = (cols, const)
-    braking = np.flatnonzero(cols[1] < 0)  # NaN slip takes the driving branch
+    # NaN slip takes the driving branch
+    braking = (np.flatnonzero(cols[1] < 0) if not const[1]
+               else np.arange(total) if cols[1] < 0 else np.arange(0))
     if braking.size == 0:  # every state drives: no layouts to sort out
         _run(kind, Mode.DRIVING, quadrature, np.arange(total), columns, out)
         return [o.reshape(shape) for o in out]
@@ -322,7 +322,7 @@ def _run(kind, mode, quadrature, idx, columns, out):
         for start in range(0, idx.size, SIMD_CHUNK):
             sel = (idx[start:start + SIMD_CHUNK] if first is None
                    else slice(first + start, first + min(start + SIMD_CHUNK, idx.size)))
-            args = [c[0] if k else c[sel] for c, k in zip(cols, const)]
+            args = [c if k else c[sel] for c, k in zip(cols, const)]
             with interrupts.deferred():  # Ctrl-C raised when the kernel returns
                 out[:, sel] = kern(args, min(SIMD_CHUNK, idx.size - start))
         return
@@ -332,11 +332,17 @@ def _run(kind, mode, quadrature, idx, columns, out):
         chunk = _chunk_for(m)
         fun = _mapped(kind, mode, quadrature, chunk)
         pad = np.concatenate([sel, np.full(chunk - m, sel[0])]) if m < chunk else sel
-        args = [c[pad][None, :] for c in cols[:4]] + [np.stack([c[pad] for c in cols[4:]])]
+        vals = [np.full(pad.size, c) if k else c[pad] for c, k in zip(cols, const)]
+        args = [v[None, :] for v in vals[:4]] + [np.stack(vals[4:])]
         with interrupts.deferred():  # never unwind CasADi's C code: raised after the call
             res = fun.call(args)  # a list, also for one output
         for k in range(n_out):
             out[k, sel] = np.asarray(res[k]).ravel()[:m]
+
+
+def _flat(x: np.ndarray, shape) -> np.ndarray:
+    """``x`` broadcast to ``shape`` as a flat array (a view where it has that shape)."""
+    return x.reshape(-1) if x.shape == shape else np.broadcast_to(x, shape).reshape(-1)
 
 
 def _one_value(x: np.ndarray) -> bool:
