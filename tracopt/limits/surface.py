@@ -1,14 +1,15 @@
 """Limit surfaces: the tractive limit over a grid of wheel radius and soil parameters.
 
 The surface is solved as N independent limit problems (see :mod:`tracopt.limits.tractive`),
-all at once: one vectorised bracketing scan (cheap quadrature), a few bisections, the
-vectorised Newton solve of the KKT conditions started from the scan (the conditions
-IPOPT solves in :func:`tracopt.tractive_limit`) and the same certificate as a single
-limit (:func:`tracopt.limits.certify.settle`: branch and bound over slip above the
-limit, a witness below, a restart from any slip basin found above). "no-limit" and
-"no-traction" of the cheap scan are confirmed on the accurate model. A point that
-fails any step is solved again by the IPOPT multi-start of :func:`tracopt.tractive_limit`,
-and if that fails too it is NaN with its status.
+all at once: one vectorised bracketing scan (cheap quadrature; its rows from the top,
+those the curvature bound proves negative at every slip not evaluated at its slips), a
+few bisections, the vectorised Newton solve of the KKT conditions started from the scan
+(the conditions IPOPT solves in :func:`tracopt.tractive_limit`) and the same
+certificate as a single limit (:func:`tracopt.limits.certify.settle`: branch and bound
+over slip above the limit, a witness below, a restart from any slip basin found above).
+"no-limit" and "no-traction" of the cheap scan are confirmed on the accurate model. A
+point that fails any step is solved again by the IPOPT multi-start of
+:func:`tracopt.tractive_limit`, and if that fails too it is NaN with its status.
 
 **Neighbour start** (the default, ``start="neighbour"``). The grid is solved as lines
 along its last axis. Every :data:`tracopt.limits.surface_points.STRIDE`-th point of a
@@ -19,8 +20,11 @@ value (one "optimal" neighbour: its values; two "no-limit" ones: 0.995). Only th
 rows from the cell of (prediction - 0.02) up to h/r = 0.995 are scanned: the bracket
 is the *last* coarse ratio with max_s DP >= 0, so rows below the lowest nonnegative
 evaluated row cannot change it, and it is the full scan's (the same states) whenever
-an evaluated row is nonnegative; the bisections are skipped and the polish starts from
-the prediction. The certificate is the same call
+an evaluated row is nonnegative (the rows above the prediction's cell are first tried
+by :func:`tracopt.limits.surface_points.proven_negative`, the prediction's row by DP at
+the scan slip nearest the predicted worst slip, the rows below it only where no row from
+it up is nonnegative: the same bracket); the bisections are skipped and the polish
+starts from the prediction. The certificate is the same call
 (:func:`tracopt.limits.certify.settle`), "no-limit" is confirmed alike, and any point
 whose rows hold no nonnegative value, or that fails the certificate, goes to the full
 method (then IPOPT). A point's result depends only on its line, so chunks of whole
