@@ -79,9 +79,15 @@ def polish(hr, s, lo, hi, r, b, P, hr_lo, hr_hi, iterations=40):
             break
         i = np.flatnonzero(act)
         dp, d_h, d_s, d_hs, d_ss = _kkt_derivatives(hr[i], s[i], lo, hi, r[i], b[i], P[i])
-        # keep the bracket: DP >= 0 below the limit, < 0 above it
+        # keep the bracket: DP >= 0 below the limit (max_s DP >= DP(h, s) at any slip);
+        # DP < 0 puts h above it only at one slip or at an end of the interval where
+        # dDP/ds points out of it: at a slip still moving inwards DP < 0 says nothing
+        # (a prediction's slip 0.93 with DP < 0 at h/r 0.4 capped a limit at slip 1
+        # above 0.4 there, and its polish ran 40 bisections into the cap)
+        settled = (np.ones(i.size, bool) if fixed else
+                   ((s[i] <= lo + 1e-10) & (d_s <= 0)) | ((s[i] >= hi - 1e-10) & (d_s >= 0)))
         hr_lo[i] = np.where(dp >= 0, np.maximum(hr_lo[i], hr[i]), hr_lo[i])
-        hr_hi[i] = np.where(dp < 0, np.minimum(hr_hi[i], hr[i]), hr_hi[i])
+        hr_hi[i] = np.where((dp < 0) & settled, np.minimum(hr_hi[i], hr[i]), hr_hi[i])
         with np.errstate(divide="ignore", invalid="ignore"):
             dh_1d = -dp / d_h  # Newton on DP(h, s) = 0 at fixed s
         if fixed:
