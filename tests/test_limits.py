@@ -178,3 +178,21 @@ def test_prediction_curve_is_a_least_squares_fit_through_the_origin():
     # each point is the s = 1 limit itself
     one = tracopt.tractive_limit(Wheel(0.5, 0.1), DRY.replace(friction_angle=30.0), 1.0)
     assert pts[1]["sinkage_ratio"] == one.sinkage_ratio
+
+
+def test_polish_from_a_prediction_whose_slip_moves_to_an_end():
+    # issue 16: a neighbour start predicted h/r 0.4 at slip 0.935, where DP < 0, for a limit
+    # above 0.4 at slip 1 (r = 0.05 m, phi = 25.13 deg, K = 9.6 mm on dry sand): that DP
+    # capped the polish's bracket at 0.4 and it ran 40 bisections into the cap. DP < 0
+    # caps the bracket only at a slip that has settled; the limit is the reference's
+    # sign change at s = 1 (the worst slip; dDP/ds > 0 there)
+    from tracopt.limits.certify import polish
+
+    soil = DRY.replace(friction_angle=20.0 + 8 * 25.0 / 39,
+                       shear_deformation_modulus=0.005 + 4 * 0.045 / 39)
+    wheel = Wheel(0.05, 0.1)
+    P = np.asarray(soil.parameter_vector(), float)[None, :]
+    hr, s, conv = polish([0.4], [0.934845757756], 0.0, 1.0, [0.05], [0.1], P, [0.0],
+                         [0.4125], iterations=10)
+    assert conv[0] and s[0] == 1.0 and hr[0] > 0.4
+    assert ref_dp(wheel, soil, hr[0] - 1e-9, 1.0) >= 0 > ref_dp(wheel, soil, hr[0] + 1e-9, 1.0)
