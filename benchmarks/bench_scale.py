@@ -134,8 +134,13 @@ def main():
                 both = (serial.status == "optimal") & (old["status"] == "optimal")
                 dmax = float(np.max(np.abs(old["sinkage_ratio"][both]
                                            - serial.sinkage_ratio[both]), initial=0.0))
+                smax = float(np.max(np.abs(old["slip"][both] - serial.slip[both]),
+                                    initial=0.0))
+                nan = np.array_equal(np.isnan(old["sinkage_ratio"]),
+                                     np.isnan(serial.sinkage_ratio))
                 print(f"rep {rep}: baseline vs this version: statuses equal {ok}, "
-                      f"max |dh/r| {dmax:.2e} ({int(both.sum())} points optimal in both)")
+                      f"max |dh/r| {dmax:.2e}, max |d slip| {smax:.2e} ({int(both.sum())} "
+                      f"points optimal in both), NaN at the same points {nan}")
             local = timed("2 local workers", rec, lambda: tracopt.limit_surface(
                 soil, *grid, workers=2, **kw))
             runs = [("2 local workers", local)]
