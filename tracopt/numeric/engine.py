@@ -235,8 +235,9 @@ def evaluate(kind: str, sinkage, slip, radius, width, soil,
 
     Parameters
     ----------
-    kind : {"forces", "dp", "load", "dp_derivatives", "dp_kkt", "dp_slip_derivatives", \
-"dp_gradient"}
+    kind : str
+        "forces", "dp", "load", "dp_derivatives", "dp_kkt", "dp_slip_derivatives",
+        "dp_gradient" (or one added by :func:`register_kind`).
         Outputs (DP, Fz, T, theta_f, theta_m), (DP,), (Fz, dFz/dh), DP with its first and
         second derivatives in (h, s) (see :func:`drawbar_pull_derivatives`; "dp_kkt"
         without d2DP/dh2, :func:`drawbar_pull_kkt`), or DP with
