@@ -33,7 +33,7 @@ from .scan import (
     drawbar_pull_kkt,
     expand,
 )
-from .slip import maximise_over_slip
+from .slip import BRAKING_ZERO, maximise_over_slip
 
 #: Sinkage ratios below the scans' smallest, searched before "no-traction" is reported.
 LOW_RATIOS = np.geomspace(MIN_RATIO, SCAN_RATIOS[0], 13)[:-1]
@@ -138,8 +138,16 @@ def polish(hr, s, lo, hi, r, b, P, hr_lo, hr_hi, iterations=40):
 def _kkt_derivatives(hr, s, lo, hi, r, b, P):
     """DP, dDP/dh, dDP/ds, d2DP/dh ds, d2DP/ds2 for the polish; the second derivatives
     NaN (not evaluated) where the step is in h alone: one slip, or a slip at an end of the
-    interval with dDP/ds pointing out of it (the rule of :func:`polish`)."""
+    interval with dDP/ds pointing out of it (the rule of :func:`polish`).
+
+    On an interval [lo, 0] the end s = 0 is evaluated just below it
+    (:data:`tracopt.limits.slip.BRAKING_ZERO`): DP is continuous there but its slope has
+    a kink, and the driving side's slope (s = 0 is a driving state) pointed the polish
+    back into the interval at a limit on that end, so that it went between s = 0 and
+    s = -1 until its iterations ran out."""
     n = hr.size
+    if lo < 0.0 and hi == 0.0:  # the braking side of s = 0: its one-sided slopes at s = 0
+        s = np.where(s >= 0.0, BRAKING_ZERO, s)
     dp, d_h, d_s = np.empty(n), np.empty(n), np.empty(n)
     d_hs, d_ss = np.full(n, np.nan), np.full(n, np.nan)
     end = (np.ones(n, bool) if lo == hi
