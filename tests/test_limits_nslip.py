@@ -110,3 +110,20 @@ def test_limit_with_n_slip_against_brute_force(k, interval):
 @pytest.mark.parametrize("k", range(DEFAULT_CASES, len(CASES)))
 def test_limit_with_n_slip_against_brute_force_all(k, interval):
     check(k, interval, bisect=k == DEFAULT_CASES)
+
+
+def test_polish_at_the_braking_side_of_zero():
+    # issue 16: slow case 3 on its side [-1, 0], the limit at s = 0: the polish from
+    # IPOPT's point must stop at s = 0 (evaluated with the braking side's slope, which
+    # points out of the interval there) and its limit be the reference's sign change
+    from tracopt.limits.certify import polish
+
+    wheel, soil = CASES[3]
+    params, kw = params_of(wheel, soil), _kw(soil)
+    P = np.asarray(soil.parameter_vector(), float)[None, :]
+    hr, s, conv = polish([0.6055193763310427], [-1.3799222851603763e-12], -1.0, 0.0,
+                         [wheel.radius], [wheel.width], P, [0.6], [0.62], iterations=10)
+    assert conv[0] and s[0] == 0.0
+    for x, pulls in ((hr[0] - TOL, True), (hr[0] + TOL, False)):
+        dp = reference_forces(*params, x * wheel.radius, -1e-12, **kw).drawbar_pull
+        assert (dp >= 0) == pulls, (x, dp)
