@@ -29,11 +29,11 @@ from .result import MAX_RATIO, MIN_RATIO, TOLERANCE
 from .scan import (
     SCAN_RATIOS,
     drawbar_pull,
-    drawbar_pull_derivatives,
     drawbar_pull_gradient,
+    drawbar_pull_kkt,
     expand,
 )
-from .slip import maximise_over_slip
+from .slip import BRAKING_ZERO, maximise_over_slip
 
 #: Sinkage ratios below the scans' smallest, searched before "no-traction" is reported.
 LOW_RATIOS = np.geomspace(MIN_RATIO, SCAN_RATIOS[0], 13)[:-1]
@@ -79,9 +79,15 @@ def polish(hr, s, lo, hi, r, b, P, hr_lo, hr_hi, iterations=40):
             break
         i = np.flatnonzero(act)
         dp, d_h, d_s, d_hs, d_ss = _kkt_derivatives(hr[i], s[i], lo, hi, r[i], b[i], P[i])
-        # keep the bracket: DP >= 0 below the limit, < 0 above it
+        # keep the bracket: DP >= 0 below the limit (max_s DP >= DP(h, s) at any slip);
+        # DP < 0 puts h above it only at one slip or at an end of the interval where
+        # dDP/ds points out of it: at a slip still moving inwards DP < 0 says nothing
+        # (a prediction's slip 0.93 with DP < 0 at h/r 0.4 capped a limit at slip 1
+        # above 0.4 there, and its polish ran 40 bisections into the cap)
+        settled = (np.ones(i.size, bool) if fixed else
+                   ((s[i] <= lo + 1e-10) & (d_s <= 0)) | ((s[i] >= hi - 1e-10) & (d_s >= 0)))
         hr_lo[i] = np.where(dp >= 0, np.maximum(hr_lo[i], hr[i]), hr_lo[i])
-        hr_hi[i] = np.where(dp < 0, np.minimum(hr_hi[i], hr[i]), hr_hi[i])
+        hr_hi[i] = np.where((dp < 0) & settled, np.minimum(hr_hi[i], hr[i]), hr_hi[i])
         with np.errstate(divide="ignore", invalid="ignore"):
             dh_1d = -dp / d_h  # Newton on DP(h, s) = 0 at fixed s
         if fixed:
@@ -132,8 +138,16 @@ def polish(hr, s, lo, hi, r, b, P, hr_lo, hr_hi, iterations=40):
 def _kkt_derivatives(hr, s, lo, hi, r, b, P):
     """DP, dDP/dh, dDP/ds, d2DP/dh ds, d2DP/ds2 for the polish; the second derivatives
     NaN (not evaluated) where the step is in h alone: one slip, or a slip at an end of the
-    interval with dDP/ds pointing out of it (the rule of :func:`polish`)."""
+    interval with dDP/ds pointing out of it (the rule of :func:`polish`).
+
+    On an interval [lo, 0] the end s = 0 is evaluated just below it
+    (:data:`tracopt.limits.slip.BRAKING_ZERO`): DP is continuous there but its slope has
+    a kink, and the driving side's slope (s = 0 is a driving state) pointed the polish
+    back into the interval at a limit on that end, so that it went between s = 0 and
+    s = -1 until its iterations ran out."""
     n = hr.size
+    if lo < 0.0 and hi == 0.0:  # the braking side of s = 0: its one-sided slopes at s = 0
+        s = np.where(s >= 0.0, BRAKING_ZERO, s)
     dp, d_h, d_s = np.empty(n), np.empty(n), np.empty(n)
     d_hs, d_ss = np.full(n, np.nan), np.full(n, np.nan)
     end = (np.ones(n, bool) if lo == hi
@@ -145,7 +159,7 @@ def _kkt_derivatives(hr, s, lo, hi, r, b, P):
         inward = end & ~(((s <= lo + 1e-10) & (d_s <= 0)) | ((s >= hi - 1e-10) & (d_s >= 0)))
         k = np.flatnonzero(~end | inward)
         if k.size:
-            dp[k], d_h[k], d_s[k], _, d_hs[k], d_ss[k] = drawbar_pull_derivatives(
+            dp[k], d_h[k], d_s[k], d_hs[k], d_ss[k] = drawbar_pull_kkt(
                 hr[k], s[k], r[k], b[k], P[k])
     return dp, d_h, d_s, d_hs, d_ss
 

@@ -15,10 +15,12 @@ import numpy as np
 from ..model.contact import SCAN_QUADRATURE
 from ..model.soil import Soil
 from ..model.wheel import Wheel
+from ..numeric.engine import evaluate
 from .certify import confirm_no_limit, confirm_no_traction, settle
+from .curvature import cell_curvature_bound, slip_curvature_bound
 from .result import MAX_RATIO, TractiveLimitError
-from .scan import bracket, drawbar_pull, scan
-from .slip import slip_grid
+from .scan import drawbar_pull
+from .slip import _reach, slip_grid
 from .tractive import tractive_limit
 
 #: The coarse rows of a neighbour start begin at the cell of (prediction - this margin).
@@ -58,8 +60,7 @@ def _solve_chunk(r, b, P, lo, hi, scan_slips):
     """
     t0 = time.perf_counter()
     slips = slip_grid(lo, hi, scan_slips)
-    grid = scan(r, b, P, COARSE_RATIOS, slips, SCAN_QUADRATURE)
-    m, status = bracket(grid, COARSE_RATIOS)
+    m, status, row_m = last_nonnegative_row(r, b, P, slips, lo, hi)
     st = status.astype(object)
     hr = np.full(r.size, np.nan)
     s = np.full(r.size, np.nan)
@@ -69,7 +70,7 @@ def _solve_chunk(r, b, P, lo, hi, scan_slips):
     if idx.size:
         mi = m[idx]
         a_lo, a_hi = COARSE_RATIOS[mi], COARSE_RATIOS[mi + 1]
-        s0 = slips[np.argmax(grid[idx, mi, :], axis=1)]
+        s0 = slips[np.argmax(row_m[idx], axis=1)]
         ri, bi, Pi = r[idx], b[idx], P[idx]
         for _ in range(BISECTIONS):  # narrow the bracket of max_s DP >= 0
             mid = 0.5 * (a_lo + a_hi)
@@ -95,6 +96,91 @@ def _solve_chunk(r, b, P, lo, hi, scan_slips):
     t3 = time.perf_counter()
     t = {"scan": t1 - t0, "settle": t2 - t1, "status": t3 - t2}
     return hr, s, st, t
+
+
+def proven_negative(hr, r, b, P, lo, hi):
+    """Where DP(h/r, s) < 0 at every slip of [lo, hi] on the scans' model
+    (:data:`tracopt.model.contact.SCAN_QUADRATURE`) is proven by the curvature bound:
+    DP <= DP(hi) + DP'(hi)(s - hi) + M (s - hi)^2 / 2 (M of
+    :mod:`tracopt.limits.curvature` at the two ends, times its SAFETY, as in the branch and
+    bound over slip) stays below 0 over the interval, or with the same bound from lo it
+    covers the rest. A row of the coarse scan proven so is negative at its scan slips
+    too; False (not proven) decides nothing.
+
+    Only for driving intervals (0 <= lo < hi) and a constant sinkage exponent; False
+    elsewhere. DP and dDP/ds at hi for every problem, at lo only where hi alone does
+    not suffice (~20 % of the rows above a limit on the 40^3 benchmark surface; 4 % are
+    not proven).
+    """
+    n = np.size(hr)
+    out = np.zeros(n, bool)
+    if n == 0 or not 0.0 <= lo < hi or (P.shape[-1] > 8 and np.any(P[:, 8] != 0.0)):
+        return out
+    m = cell_curvature_bound(slip_curvature_bound(hr, lo, r, b, P),
+                             slip_curvature_bound(hr, hi, r, b, P))
+    f1, _, d1 = evaluate("dp_gradient", hr * r, hi, r, b, P, SCAN_QUADRATURE)
+    reach = _reach(f1, -d1, m, 0.0)
+    out = reach > hi - lo
+    k = np.flatnonzero(~out & (f1 < 0))
+    if k.size:
+        f0, _, d0 = evaluate("dp_gradient", hr[k] * r[k], lo, r[k], b[k], P[k],
+                             SCAN_QUADRATURE)
+        out[k] = (f0 < 0) & (_reach(f0, d0, m[k], 0.0) + reach[k] > hi - lo)
+    return out
+
+
+def _row_values(hr, r, b, P, slips, lo, hi, prove):
+    """DP of the coarse rows ``hr`` (one a problem) at the scan slips, NaN where
+    :func:`proven_negative` proved a row negative (tried where ``prove``)."""
+    vals = np.full((np.size(hr), slips.size), np.nan)
+    proven = np.zeros(np.size(hr), bool)
+    k = np.flatnonzero(prove)
+    if k.size:
+        proven[k] = proven_negative(hr[k], r[k], b[k], P[k], lo, hi)
+    k = np.flatnonzero(~proven)
+    if k.size:
+        vals[k] = drawbar_pull(hr[k][:, None], slips[None, :], r[k][:, None], b[k][:, None],
+                               P[k][:, None, :], SCAN_QUADRATURE)
+    return vals
+
+
+#: Coarse rows evaluated a round by :func:`last_nonnegative_row`, from the top.
+ROWS_A_ROUND = 3
+
+
+def last_nonnegative_row(r, b, P, slips, lo, hi):
+    """The bracket of the coarse scan of N problems: the index m of the last coarse
+    ratio with max_s DP >= 0 (cheap quadrature), the status ("ok", "no-limit",
+    "no-traction") and DP at the slips of row m (NaN where there is none).
+
+    The same m and statuses as :func:`tracopt.limits.scan.bracket` of the whole scan:
+    the rows are evaluated from the top, :data:`ROWS_A_ROUND` a round, and a problem
+    stops at its first nonnegative row (the rows below the last nonnegative one cannot
+    change it); a problem without traction evaluates every row. A row that
+    :func:`proven_negative` proves negative at every slip is not evaluated at the scan
+    slips (over [lo, hi]).
+    """
+    n, last = r.size, COARSE_RATIOS.size - 1
+    m = np.full(n, -1)
+    row_m = np.full((n, slips.size), np.nan)
+    todo = np.arange(n)
+    top = last + 1
+    while top > 0 and todo.size:
+        rows = np.arange(max(top - ROWS_A_ROUND, 0), top)
+        pt = np.repeat(todo, rows.size)
+        vals = _row_values(np.tile(COARSE_RATIOS[rows], todo.size), r[pt], b[pt], P[pt],
+                           slips, lo, hi, np.ones(pt.size, bool))
+        vals = vals.reshape(todo.size, rows.size, slips.size)
+        nonneg = vals.max(axis=-1) >= 0  # (points, rows); NaN (proven < 0) is not
+        has = nonneg.any(axis=1)
+        j = rows.size - 1 - np.argmax(nonneg[:, ::-1], axis=1)  # the highest nonneg row
+        hit = np.flatnonzero(has)
+        m[todo[hit]] = rows[j[hit]]
+        row_m[todo[hit]] = vals[hit, j[hit], :]
+        todo = todo[~has]
+        top = rows[0]
+    status = np.where(m < 0, "no-traction", np.where(m == last, "no-limit", "ok"))
+    return m, status, row_m
 
 
 #: Points of a line solved by the full method before the neighbour start: every
@@ -173,6 +259,50 @@ def solve_lines(r, b, P, axis, lo, hi, scan_slips, soil, t):
     return hr, s, st, ipopt
 
 
+def _neighbour_rows(r, b, P, hr_pred, s_pred, lo, hi, slips, m_lo, pt, row):
+    """The last coarse row with max_s DP >= 0 of each of N points among its rows ``row``
+    (of point ``pt``, from m_lo up to the top), and DP at the scan slips of the rows
+    evaluated there (NaN elsewhere); m = -1 where none is nonnegative.
+
+    The same m as evaluating every row at every scan slip: the rows from the
+    prediction's cell m_p up are decided first, those above m_p by
+    :func:`proven_negative` where it proves them negative, the row m_p by DP at the scan
+    slip nearest the predicted worst slip where that is >= 0 (the row is then nonnegative
+    without its other slips), every other row at its scan slips; the rows below m_p
+    (down to m_lo) only for the points where none of those is nonnegative (below the
+    last nonnegative row, a row cannot change it). Row m is evaluated at every scan slip
+    unless the predicted slip decided it.
+    """
+    n, last = r.size, COARSE_RATIOS.size - 1
+    # NaN prediction: searchsorted gives the end, m_p = last (every row below it later)
+    m_p = np.clip(np.searchsorted(COARSE_RATIOS, hr_pred, side="right") - 1, m_lo, last)
+    vals = np.full((pt.size, slips.size), np.nan)
+    nonneg = np.zeros(pt.size, bool)
+    probe = np.flatnonzero((row == m_p[pt]) & np.isfinite(s_pred[pt]))
+    if probe.size:
+        q = pt[probe]
+        j = np.abs(slips[None, :] - s_pred[q][:, None]).argmin(axis=1)
+        one = drawbar_pull(COARSE_RATIOS[row[probe]][:, None], slips[j][:, None],
+                           r[q][:, None], b[q][:, None], P[q][:, None, :],
+                           SCAN_QUADRATURE)[:, 0]
+        nonneg[probe] = one >= 0
+    first = np.flatnonzero((row >= m_p[pt]) & ~nonneg)
+    vals[first] = _row_values(COARSE_RATIOS[row[first]], r[pt[first]], b[pt[first]],
+                              P[pt[first]], slips, lo, hi, row[first] > m_p[pt[first]])
+    nonneg[first] = vals[first].max(axis=1) >= 0  # NaN (proven < 0) is not
+    m = np.full(n, -1)
+    np.maximum.at(m, pt[nonneg], row[nonneg])  # the last coarse ratio with max_s DP >= 0
+    below = np.flatnonzero((row < m_p[pt]) & (m[pt] < 0))
+    if below.size:
+        q = pt[below]
+        vals[below] = drawbar_pull(COARSE_RATIOS[row[below]][:, None], slips[None, :],
+                                   r[q][:, None], b[q][:, None], P[q][:, None, :],
+                                   SCAN_QUADRATURE)
+        hit = vals[below].max(axis=1) >= 0
+        np.maximum.at(m, q[hit], row[below][hit])
+    return m, vals
+
+
 def _neighbour_step(r, b, P, hr_pred, s_pred, lo, hi, scan_slips, t):
     """One point of each of N lines from a prediction: (h/r, slip, status), status
     "optimal", "no-limit" (confirmed) or "full" where the full method must decide."""
@@ -186,11 +316,7 @@ def _neighbour_step(r, b, P, hr_pred, s_pred, lo, hi, scan_slips, t):
     pt = np.repeat(np.arange(n), counts)
     first = np.concatenate([[0], np.cumsum(counts)[:-1]])
     row = m_lo[pt] + (np.arange(pt.size) - first[pt])
-    vals = drawbar_pull(COARSE_RATIOS[row][:, None], slips[None, :], r[pt][:, None],
-                        b[pt][:, None], P[pt][:, None, :], SCAN_QUADRATURE)
-    nonneg = vals.max(axis=1) >= 0
-    m = np.full(n, -1)
-    np.maximum.at(m, pt[nonneg], row[nonneg])  # the last coarse ratio with max_s DP >= 0
+    m, vals = _neighbour_rows(r, b, P, hr_pred, s_pred, lo, hi, slips, m_lo, pt, row)
     st = np.full(n, "full", dtype=object)
     hr, s = np.full(n, np.nan), np.full(n, np.nan)
     t1 = time.perf_counter()

@@ -159,15 +159,74 @@ def _drawbar_pull_gradient(mode: Mode, quadrature: QuadratureOptions | None) -> 
                        ["DP", "DP_h", "DP_s"])
 
 
+def drawbar_pull_function(mode: Mode | str = "general",
+                           quadrature: QuadratureOptions | None = DEFAULT_QUADRATURE
+                           ) -> ca.Function:
+    """``casadi.Function`` (h, s, r, b, soil) -> ``DP`` alone: the drawbar pull of
+    :func:`tracopt.model.contact.force_function` without the instructions that only Fz,
+    T and the angles need (~13 % fewer with the scans' quadrature), the same numbers."""
+    return _drawbar_pull_function(Mode.of(mode), quadrature)
+
+
+@cache
+def _drawbar_pull_function(mode: Mode, quadrature: QuadratureOptions | None) -> ca.Function:
+    h, s, r, b, p, dp = _drawbar_pull_symbols(mode, quadrature)
+    return ca.Function(f"tracopt_dp_{mode.value}", [h, s, r, b, p], [dp],
+                       ["h", "s", "r", "b", "soil"], ["DP"])
+
+
+def drawbar_pull_kkt(mode: Mode | str = "general",
+                     quadrature: QuadratureOptions | None = DEFAULT_QUADRATURE) -> ca.Function:
+    """``casadi.Function`` (h, s, r, b, soil) -> ``DP``, ``DP_h``, ``DP_s``, ``DP_hs``,
+    ``DP_ss`` (exact AD): the KKT Newton step of the limit polish
+    (:func:`tracopt.limits.certify.polish`), :func:`drawbar_pull_derivatives` without
+    d2DP/dh2 (one derivative sweep of the gradient instead of two)."""
+    return _drawbar_pull_kkt(Mode.of(mode), quadrature)
+
+
+@cache
+def _drawbar_pull_kkt(mode: Mode, quadrature: QuadratureOptions | None) -> ca.Function:
+    h, s, r, b, p, dp = _drawbar_pull_symbols(mode, quadrature)
+    grad = ca.gradient(dp, ca.vertcat(h, s))
+    d_s = ca.jacobian(grad, s)
+    return ca.Function(f"tracopt_dpkkt_{mode.value}", [h, s, r, b, p],
+                       [dp, grad[0], grad[1], d_s[0], d_s[1]], ["h", "s", "r", "b", "soil"],
+                       ["DP", "DP_h", "DP_s", "DP_hs", "DP_ss"])
+
+
+#: Kinds built for driving slips only: at braking layouts their outputs are these rows
+#: of another kind's (the same numbers; their own kernels for the four braking layouts
+#: would save a fraction of rarer calls for minutes of compilation each).
+_DRIVING_ONLY = {"dp": ("forces", [0]), "dp_kkt": ("dp_derivatives", [0, 1, 2, 4, 5])}
+
+
 #: kind -> (function factory (mode, quadrature), number of outputs)
 _KINDS = {
     "layout": (lambda mode, quadrature: layout_function(), 1),
     "forces": (force_function, 5),
+    "dp": (drawbar_pull_function, 1),
+    "dp_kkt": (drawbar_pull_kkt, 5),
     "load": (load_function, 2),
     "dp_derivatives": (drawbar_pull_derivatives, 6),
     "dp_slip_derivatives": (drawbar_pull_slip_derivatives, 3),
     "dp_gradient": (drawbar_pull_gradient, 3),
 }
+
+
+def register_kind(kind: str, factory, n_outputs: int) -> None:
+    """Add a kind to :func:`evaluate`: ``factory(mode, quadrature)`` returns a
+    ``casadi.Function`` (SX) of (h, s, r, b, soil) with ``n_outputs`` scalar outputs
+    (a higher layer's formula, e.g. :mod:`tracopt.limits.curvature`'s bound; the first
+    input need not be a sinkage). A kind is registered once; a name already taken is a
+    ValueError."""
+    if kind in _KINDS:
+        raise ValueError(f"engine kind {kind!r} exists")
+    _KINDS[kind] = (factory, n_outputs)
+
+
+def has_kind(kind: str) -> bool:
+    """Whether :func:`evaluate` knows ``kind``."""
+    return kind in _KINDS
 
 
 def evaluate(kind: str, sinkage, slip, radius, width, soil,
@@ -176,9 +235,12 @@ def evaluate(kind: str, sinkage, slip, radius, width, soil,
 
     Parameters
     ----------
-    kind : {"forces", "load", "dp_derivatives", "dp_slip_derivatives", "dp_gradient"}
-        Outputs (DP, Fz, T, theta_f, theta_m), (Fz, dFz/dh), DP with its first and
-        second derivatives in (h, s) (see :func:`drawbar_pull_derivatives`), or DP with
+    kind : str
+        "forces", "dp", "load", "dp_derivatives", "dp_kkt", "dp_slip_derivatives",
+        "dp_gradient" (or one added by :func:`register_kind`).
+        Outputs (DP, Fz, T, theta_f, theta_m), (DP,), (Fz, dFz/dh), DP with its first and
+        second derivatives in (h, s) (see :func:`drawbar_pull_derivatives`; "dp_kkt"
+        without d2DP/dh2, :func:`drawbar_pull_kkt`), or DP with
         its first and second derivatives in s (:func:`drawbar_pull_slip_derivatives`),
         or DP with its gradient in (h, s) (:func:`drawbar_pull_gradient`).
     sinkage, slip, radius, width : array_like
@@ -204,21 +266,28 @@ def evaluate(kind: str, sinkage, slip, radius, width, soil,
                               axis=-1)
     shape = np.broadcast_shapes(np.shape(sinkage), np.shape(slip), np.shape(radius),
                                 np.shape(width), soil.shape[:-1])
-    # inputs that are one value for every state stay scalars for the SIMD kernels
-    const = [np.size(x) == 1 for x in (sinkage, slip, radius, width)]
-    soil_const = soil.ndim == 1
     total = int(np.prod(shape, dtype=int))
-    # constants are stride-0 views, never materialised as arrays of ``total`` values
-    cols = [np.broadcast_to(np.asarray(x, dtype=float).reshape(1), (total,)) if k
-            else np.broadcast_to(np.asarray(x, dtype=float), shape).reshape(-1)
-            for x, k in zip((sinkage, slip, radius, width), const)]
     n_par = soil.shape[-1]
-    params = (np.broadcast_to(soil, (total, n_par)) if soil_const
-              else np.broadcast_to(soil, shape + (n_par,)).reshape(-1, n_par))
+    # an input with one value for every state (bitwise: -0.0 is not 0.0) stays a scalar
+    # for the SIMD kernels: never materialised as ``total`` values, read by the kernel
+    # with step 0 (the same numbers as the array would give)
+    inputs = [np.asarray(x, dtype=float) for x in (sinkage, slip, radius, width)]
+    const = [_one_value(x) for x in inputs]
+    rows = soil.reshape(-1, n_par)  # the soil columns at once (a copy of the rows only)
+    if rows.shape[0] > 1:
+        bits = rows.view(np.int64)
+        const += (bits == bits[:1]).all(axis=0).tolist()
+    else:
+        const += [rows.shape[0] == 1] * n_par
+    cols = [float(x.flat[0]) if k else _flat(x, shape) for x, k in zip(inputs, const)]
+    cols += [float(rows[0, j]) if k else _flat(soil[..., j], shape)
+             for j, k in enumerate(const[4:])]
     n_out = _KINDS[kind][1]
     out = np.empty((n_out, total))
-    columns = (cols, const, params, soil_const)
-    braking = np.flatnonzero(cols[1] < 0)  # NaN slip takes the driving branch
+    columns = (cols, const)
+    # NaN slip takes the driving branch
+    braking = (np.flatnonzero(cols[1] < 0) if not const[1]
+               else np.arange(total) if cols[1] < 0 else np.arange(0))
     if braking.size == 0:  # every state drives: no layouts to sort out
         _run(kind, Mode.DRIVING, quadrature, np.arange(total), columns, out)
         return [o.reshape(shape) for o in out]
@@ -238,7 +307,13 @@ def _run(kind, mode, quadrature, idx, columns, out):
     """Evaluate ``kind`` of ``mode`` at the states ``idx`` into the columns ``out[:, idx]``."""
     if idx.size == 0:
         return
-    cols, const, params, soil_const = columns
+    if kind in _DRIVING_ONLY and mode is not Mode.DRIVING:
+        other, rows = _DRIVING_ONLY[kind]
+        full = np.empty((_KINDS[other][1], out.shape[1]))
+        _run(other, mode, quadrature, idx, columns, full)
+        out[:, idx] = full[rows][:, idx]
+        return
+    cols, const = columns
     n_out = out.shape[0]
     kern = _kernel(kind, mode, quadrature)
     if kern is not None:
@@ -248,9 +323,7 @@ def _run(kind, mode, quadrature, idx, columns, out):
         for start in range(0, idx.size, SIMD_CHUNK):
             sel = (idx[start:start + SIMD_CHUNK] if first is None
                    else slice(first + start, first + min(start + SIMD_CHUNK, idx.size)))
-            args = [c[0] if k else c[sel] for c, k in zip(cols, const)]
-            args += [params[0, j] if soil_const else params[sel, j]
-                     for j in range(params.shape[1])]
+            args = [c if k else c[sel] for c, k in zip(cols, const)]
             with interrupts.deferred():  # Ctrl-C raised when the kernel returns
                 out[:, sel] = kern(args, min(SIMD_CHUNK, idx.size - start))
         return
@@ -260,8 +333,25 @@ def _run(kind, mode, quadrature, idx, columns, out):
         chunk = _chunk_for(m)
         fun = _mapped(kind, mode, quadrature, chunk)
         pad = np.concatenate([sel, np.full(chunk - m, sel[0])]) if m < chunk else sel
-        args = [c[pad][None, :] for c in cols] + [params[pad].T]
+        vals = [np.full(pad.size, c) if k else c[pad] for c, k in zip(cols, const)]
+        args = [v[None, :] for v in vals[:4]] + [np.stack(vals[4:])]
         with interrupts.deferred():  # never unwind CasADi's C code: raised after the call
             res = fun.call(args)  # a list, also for one output
         for k in range(n_out):
             out[k, sel] = np.asarray(res[k]).ravel()[:m]
+
+
+def _flat(x: np.ndarray, shape) -> np.ndarray:
+    """``x`` broadcast to ``shape`` as a flat array (a view where it has that shape)."""
+    return x.reshape(-1) if x.shape == shape else np.broadcast_to(x, shape).reshape(-1)
+
+
+def _one_value(x: np.ndarray) -> bool:
+    """Whether every element of ``x`` has the same bits as the first (an empty array
+    has none)."""
+    if x.size <= 1:
+        return x.size == 1
+    bits = x.view(np.int64)
+    if bits.flat[1] != bits.flat[0]:  # most arrays that vary: no pass over all of them
+        return False
+    return bool((bits == bits.flat[0]).all())
