@@ -205,6 +205,48 @@ def test_a_worker_that_dies_fails_only_its_own_chunk():
     assert all(p is not None for i, p in enumerate(run.parts) if i != 3)
 
 
+class _BreaksWhileSubmitting:
+    """A real pool whose submits raise BrokenProcessPool after the first ``sent`` (as
+    when a worker dies while the sweep is still submitting, seen under load)."""
+
+    def __init__(self, real, sent):
+        self._real, self._left = real, sent
+        self._broken = False
+
+    def submit(self, *args):
+        if self._left <= 0:
+            self._broken = True
+            raise pool.cf.process.BrokenProcessPool("a worker died (simulated)")
+        self._left -= 1
+        return self._real.submit(*args)
+
+    def shutdown(self, **kw):
+        pass
+
+
+@pytest.mark.parametrize("sent", [0, 2])
+def test_a_pool_that_breaks_during_the_submits_loses_no_chunk(monkeypatch, sent):
+    """Before: BrokenProcessPool from a submit escaped the sweep (seen once in a full
+    run at load 6, test_a_worker_that_dies_fails_only_its_own_chunk)."""
+    from tracopt.parallel import sweep
+
+    real, calls = sweep.process_pool, []
+
+    def flaky(workers, warm=None):
+        calls.append(workers)
+        p = real(workers, warm)
+        return _BreaksWhileSubmitting(p, sent) if len(calls) == 1 else p
+
+    monkeypatch.setattr(sweep, "process_pool", flaky)
+    bounds = chunk_bounds(18, 3)
+    run = run_sweep(squares, {"scale": 1.0}, bounds, workers=2)
+    assert not run.failed and all(p is not None for p in run.parts)
+    assert np.array_equal(np.concatenate([p["y"] for p in run.parts]),
+                          np.arange(18.0) ** 2)
+    # sent: the rest ran as a sweep on a fresh pool; none sent: each chunk alone
+    assert calls[1:] == ([2] if sent else [1] * len(bounds))
+
+
 # -- the numbers: parallel = serial, bitwise ----------------------------------------------
 
 def test_limit_surface_on_two_processes_equals_serial_bitwise(tmp_path):

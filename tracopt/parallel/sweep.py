@@ -163,16 +163,27 @@ def run_sweep(task, spec, bounds, *, workers: int = 1, scheduler=None, out=None,
 
 def _run_local(task, spec, bounds, todo, workers, warm, done, fail):
     """The chunks ``todo`` on the local process pool; a broken pool's chunks once more,
-    one at a time (a worker's death breaks every chunk the pool held)."""
+    one at a time (a worker's death breaks every chunk the pool held), and the chunks
+    a pool broken during the submits never received on a fresh pool."""
     pool = process_pool(workers, warm)
-    broken = []
+    broken, unsent, futures = [], [], {}
     try:
         # the submits start the worker processes: a signal while one starts (its start
         # waits for the forkserver, seconds on a loaded machine) would leave that
         # process unregistered, running on after the sweep stopped; so the signal is
-        # raised once the submits returned, and the pool then stops every worker
+        # raised once the submits returned, and the pool then stops every worker.
+        # A worker that dies while later chunks are still being submitted breaks the
+        # pool under the submits: those chunks were never sent (not suspects) and run
+        # again on a fresh pool below.
         with interrupts.deferred():
-            futures = {pool.submit(task, spec, *bounds[i]): i for i in todo}
+            for i in todo:
+                if unsent:
+                    unsent.append(i)
+                    continue
+                try:
+                    futures[pool.submit(task, spec, *bounds[i])] = i
+                except cf.process.BrokenProcessPool:
+                    unsent.append(i)
         for f in cf.as_completed(futures):
             i = futures[f]
             try:
@@ -187,6 +198,10 @@ def _run_local(task, spec, bounds, todo, workers, warm, done, fail):
     except BaseException:
         discard_pool(pool)  # an interrupt or a bug: stop the workers' tasks too
         raise
+    if unsent and futures:  # some were sent: the rest on a fresh pool, as a sweep
+        _run_local(task, spec, bounds, unsent, workers, warm, done, fail)
+    elif unsent:  # the pool broke at its first submit: each chunk alone
+        broken = sorted(broken + unsent)
     for i in sorted(broken):  # alone, in a fresh pool each time one breaks
         pool = process_pool(1, warm)
         try:
