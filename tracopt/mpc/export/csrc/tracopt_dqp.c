@@ -36,6 +36,30 @@ static double dot(const double *a, const double *b, int k0, int n) {
   return s[0] + s[1];
 }
 
+/* max(0, max_k a[k]), k < n, in two lanes */
+static double max_of(const double *a, int n) {
+  double m[2] = {0, 0};
+  int k;
+  for (k = 0; k + 1 < n; k += 2) {
+    m[0] = a[k] > m[0] ? a[k] : m[0];
+    m[1] = a[k + 1] > m[1] ? a[k + 1] : m[1];
+  }
+  if (k < n && a[k] > m[0]) m[0] = a[k];
+  return m[0] > m[1] ? m[0] : m[1];
+}
+
+/* sum_k a[k], k < n, in two lanes */
+static double sum_of(const double *a, int n) {
+  double s[2] = {0, 0};
+  int k;
+  for (k = 0; k + 1 < n; k += 2) {
+    s[0] += a[k];
+    s[1] += a[k + 1];
+  }
+  if (k < n) s[0] += a[k];
+  return s[0] + s[1];
+}
+
 static int kinds_and_rows(tracopt_dqp *q) {
   int i, r, k, c, cnt[MAXN];
   for (i = 0; i < NW; ++i) q->kind[i] = -1;
@@ -98,7 +122,7 @@ static int equalities(tracopt_dqp *q) {
 /* inequalities: kinds, the groups of dense rows (by increasing hi) */
 static int inequalities(tracopt_dqp *q) {
   int r, k, c, j, g, ri, first[NE], order[NI], hi_of[NI];
-  for (j = 0; j < NE; ++j) { first[j] = -1; q->slack_group[j] = -1; }
+  for (j = 0; j < NE; ++j) first[j] = -1;
   q->ng = 0;
   for (r = NB; r < NM; ++r) {
     int hi = 0, torques = 0, states = 0;
@@ -165,19 +189,36 @@ static int inequalities(tracopt_dqp *q) {
       q->g_slack[g] = slack[g];
       q->row_group[rows[g][0]] = g;
       if (rows[g][1] >= 0) q->row_group[rows[g][1]] = g;
-      if (slack[g] >= 0) q->slack_group[slack[g]] = g;
     }
   }
   for (j = 0, g = 0; j < NU; ++j) {
     while (g < q->ng && q->g_hi[g] <= j) ++g;
     q->gstart[j] = g;
   }
-  q->n_dense = q->n_short = q->n_slacked = q->n_bound = 0;
-  for (ri = 0; ri < NI; ++ri) {
-    if (q->row_kind[ri] == DENSE) q->dense[q->n_dense++] = ri;
-    else if (q->row_kind[ri] == SHORT) q->shortr[q->n_short++] = ri;
-    else q->bound[q->n_bound++] = ri;
-    if (q->row_slack[ri] >= 0) q->slacked[q->n_slacked++] = ri;
+  {  /* the places of the rows (tracopt_dqp.h), the short rows' torques by place */
+    int sj[NI][2], ns = 0, nb = 0;
+    for (g = 0; g < q->ng; ++g) {
+      q->rin[q->g_row[g][0]] = g;
+      if (q->g_row[g][1] >= 0) q->rin[q->g_row[g][1]] = q->ng + g;
+      q->gs[g] = q->g_slack[g] >= 0 ? q->g_slack[g] : NE;
+    }
+    for (ri = 0; ri < NI; ++ri)
+      if (q->row_kind[ri] == SHORT) {
+        sj[ns][0] = q->sj[ri][0];
+        sj[ns][1] = q->sj[ri][1];
+        q->rin[ri] = 2 * q->ng + ns++;
+      }
+    for (ri = 0; ri < NI; ++ri)
+      if (q->row_kind[ri] == BOUND) {
+        q->bs[nb] = q->row_slack[ri];
+        q->rin[ri] = 2 * q->ng + ns + nb++;
+      }
+    memcpy(q->sj, sj, sizeof sj);
+    q->n_short = ns;
+    q->n_bound = nb;
+    q->s0 = 2 * q->ng;
+    q->b0 = q->s0 + ns;
+    q->nr = q->b0 + nb;
   }
   return 0;
 }
@@ -302,12 +343,16 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
     q->He[j] = q->he_idx[j] >= 0 ? Px[q->he_idx[j]] : 0;
     q->ge[j] = qv[tracopt_mpc_e_index[j]];
   }
+  q->He[NE] = 1;  /* the spare slot: D = 1 */
+  q->ge[NE] = 0;
   /* 3. inequality rows: C_r = M_rX T + M_rU, bounds shifted by M_rX s; the sides */
-  q->n_sides = q->n_lower = 0;
+  q->n_sides = 0;
+  q->l0 = q->nr;
+  q->l1 = 0;
   for (r = NB; r < NM; ++r) {
-    const int ri = r - NB, kind = q->row_kind[ri], gr = q->row_group[ri];
+    const int ri = r - NB, kind = q->row_kind[ri], gr = q->row_group[ri], pl = q->rin[ri];
     double off = 0;
-    q->ce[ri] = 0;
+    q->ce[pl] = 0;
     if (kind == DENSE) {
       const int hi = q->g_hi[gr];
       for (j = 0; j < hi; ++j) y[j] = 0;
@@ -322,12 +367,11 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
         } else if (q->kind[c] == TORQUE) {
           y[q->pos[c]] += v;
         } else {
-          q->ce[ri] = v;
+          q->ce[pl] = v;
         }
       }
       if (q->g_row[gr][0] == ri) {  /* the group's C */
         for (j = 0; j < hi; ++j) q->CT[j][gr] = q->Cg[gr][j] = y[j];
-        q->row_sign[ri] = 1.0;
       } else {  /* a second row: the same C up to the sign */
         double sg = 0, scale = 0;
         for (j = 0; j < hi; ++j)
@@ -335,25 +379,26 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
         sg = sg < 0 ? -1.0 : 1.0;
         for (j = 0; j < hi; ++j)
           if (fabs(y[j] - sg * q->CT[j][gr]) > 1e-12 * scale) return TRACOPT_DQP_BAD_STRUCTURE;
-        q->row_sign[ri] = sg;
+        q->sgn2[gr] = sg;
       }
     } else {
-      q->sc[ri][0] = q->sc[ri][1] = 0;
+      double *sc = q->sc[pl - q->s0];
+      if (kind == SHORT) sc[0] = sc[1] = 0;
       for (k = q->rowptr[r], i = 0; k < q->rowptr[r + 1]; ++k) {
         c = q->rcol[k];
-        if (q->kind[c] == TORQUE) q->sc[ri][i++] = Mx[q->ridx[k]];
-        else q->ce[ri] = Mx[q->ridx[k]];
+        if (q->kind[c] == TORQUE) sc[i++] = Mx[q->ridx[k]];
+        else q->ce[pl] = Mx[q->ridx[k]];
       }
     }
-    q->hu[ri] = u[r] < BIG ? 1.0 : 0.0;
-    q->bu[ri] = u[r] < BIG ? u[r] - off : 0;
-    q->n_sides += u[r] < BIG;
-    if (l[r] > -BIG) {
-      q->lrow[q->n_lower] = ri;
-      q->bl[q->n_lower++] = off - l[r];
-    }
+    q->hu[pl] = u[r] < BIG ? 1.0 : 0.0;
+    q->bu[pl] = u[r] < BIG ? u[r] - off : 0;
+    q->hl[pl] = l[r] > -BIG ? 1.0 : 0.0;
+    q->bl[pl] = l[r] > -BIG ? off - l[r] : 0;
+    q->n_sides += (u[r] < BIG) + (l[r] > -BIG);
+    if (l[r] > -BIG && pl < q->l0) q->l0 = pl;
+    if (l[r] > -BIG && pl >= q->l1) q->l1 = pl + 1;
   }
-  q->n_sides += q->n_lower;
+  if (q->l1 < q->l0) q->l0 = q->l1 = 0;
   return TRACOPT_DQP_SOLVED;
 }
 
@@ -446,105 +491,95 @@ static void chol_solve(const tracopt_dqp *q, double *x) {
  * largest step in (0, amax] to the boundary of the sides (returned) */
 static double direction(tracopt_dqp *q, double amax) {
   int i, j, k, g;
-  const int ng = q->ng;
-  double bu[NU], a = amax;
-  const int nl = q->n_lower;
-  for (i = 0; i < NI; ++i) q->psi[i] = (q->lu[i] * q->rpu[i] - q->rcu[i]) * q->isu[i];
-  for (k = 0; k < nl; ++k) q->psi[q->lrow[k]] -= (q->ll[k] * q->rpl[k] - q->rcl[k]) * q->isl[k];
-  for (j = 0; j < NE; ++j) q->be[j] = -q->rd_e[j];
-  for (k = 0; k < q->n_slacked; ++k) {
-    i = q->slacked[k];
-    q->be[q->row_slack[i]] -= q->ce[i] * q->psi[i];
-  }
+  const int ng = q->ng, nr = q->nr, s0 = q->s0, b0 = q->b0, l0 = q->l0, l1 = q->l1;
+  double bu[NU], m;
+  for (i = 0; i < nr; ++i) q->psi[i] = (q->lu[i] * q->rpu[i] - q->rcu[i]) * q->isu[i];
+  for (i = l0; i < l1; ++i) q->psi[i] -= (q->ll[i] * q->rpl[i] - q->rcl[i]) * q->isl[i];
+  for (j = 0; j <= NE; ++j) q->be[j] = -q->rd_e[j];
+  for (k = 0; k < q->n_bound; ++k) q->be[q->bs[k]] -= q->ce[b0 + k] * q->psi[b0 + k];
   for (g = 0; g < ng; ++g) {  /* the rows of the group, the slack block eliminated */
-    const int r1 = q->g_row[g][0], r2 = q->g_row[g][1], js = q->g_slack[g];
-    double v = q->row_sign[r1] * q->psi[r1];
-    if (r2 >= 0) v += q->row_sign[r2] * q->psi[r2];
-    if (js >= 0) v += q->ga12[g] * q->be[js] * q->Dinv[js];
-    q->gv[g] = v;
+    const int js = q->gs[g];
+    const double be = q->be[js] - (q->ce[g] * q->psi[g] + q->ce[ng + g] * q->psi[ng + g]);
+    q->be[js] = be;
+    q->gv[g] = q->psi[g] + q->sgn2[g] * q->psi[ng + g] + q->ga12[g] * be * q->Dinv[js];
   }
   for (j = 0; j < NU; ++j) bu[j] = -q->rd_u[j];
   for (k = 0; k < q->n_short; ++k) {
-    i = q->shortr[k];
-    bu[q->sj[i][0]] -= q->sc[i][0] * q->psi[i];
-    bu[q->sj[i][1]] -= q->sc[i][1] * q->psi[i];
+    const double p = q->psi[s0 + k];
+    bu[q->sj[k][0]] -= q->sc[k][0] * p;
+    bu[q->sj[k][1]] -= q->sc[k][1] * p;
   }
   ct_times(q, q->gv, bu, -1.0);
   chol_solve(q, bu);
   memcpy(q->dzu, bu, sizeof bu);
   c_times(q, q->dzu, q->gv);  /* C_g dzu */
-  for (j = 0; j < NE; ++j) {
-    const int gr = q->slack_group[j];
-    q->dze[j] = (q->be[j] - (gr >= 0 ? q->ga12[gr] * q->gv[gr] : 0)) * q->Dinv[j];
-  }
+  for (j = 0; j <= NE; ++j) q->dze[j] = q->be[j] * q->Dinv[j];
   for (g = 0; g < ng; ++g) {
-    const int r1 = q->g_row[g][0], r2 = q->g_row[g][1];
-    q->cdy[r1] = q->row_sign[r1] * q->gv[g];
-    if (r2 >= 0) q->cdy[r2] = q->row_sign[r2] * q->gv[g];
+    const int js = q->gs[g];
+    const double dz = (q->be[js] - q->ga12[g] * q->gv[g]) * q->Dinv[js];
+    q->dze[js] = dz;
+    q->cdy[g] = q->gv[g] + q->ce[g] * dz;
+    q->cdy[ng + g] = q->sgn2[g] * q->gv[g] + q->ce[ng + g] * dz;
   }
-  for (k = 0; k < q->n_short; ++k) {
-    i = q->shortr[k];
-    q->cdy[i] = q->sc[i][0] * q->dzu[q->sj[i][0]] + q->sc[i][1] * q->dzu[q->sj[i][1]];
-  }
-  for (k = 0; k < q->n_bound; ++k) q->cdy[q->bound[k]] = 0;
-  for (k = 0; k < q->n_slacked; ++k) {
-    i = q->slacked[k];
-    q->cdy[i] += q->ce[i] * q->dze[q->row_slack[i]];
-  }
-  for (i = 0; i < NI; ++i) {
+  for (k = 0; k < q->n_short; ++k)
+    q->cdy[s0 + k] = q->sc[k][0] * q->dzu[q->sj[k][0]] + q->sc[k][1] * q->dzu[q->sj[k][1]];
+  for (k = 0; k < q->n_bound; ++k) q->cdy[b0 + k] = q->ce[b0 + k] * q->dze[q->bs[k]];
+  /* the sides' steps; the largest ratio -d/v of a decreasing slack or multiplier v
+   * (masked sides: d = 0) */
+  for (i = 0; i < nr; ++i) {
     const double dsu = q->hu[i] * (-q->rpu[i] - q->cdy[i]);
     const double dlu = (-q->rcu[i] - q->lu[i] * dsu) * q->isu[i];
+    const double t1 = -dsu * q->isu[i], t2 = -dlu * q->ilu[i];
     q->dsu[i] = dsu;
     q->dlu[i] = dlu;
-    if (dsu < 0 && -q->su[i] > a * dsu) a = -q->su[i] / dsu;
-    if (dlu < 0 && -q->lu[i] > a * dlu) a = -q->lu[i] / dlu;
+    q->wr2[i] = t1 > t2 ? t1 : t2;
   }
-  for (k = 0; k < nl; ++k) {
-    const double dsl = -q->rpl[k] + q->cdy[q->lrow[k]];
-    const double dll = (-q->rcl[k] - q->ll[k] * dsl) * q->isl[k];
-    q->dsl[k] = dsl;
-    q->dll[k] = dll;
-    if (dsl < 0 && -q->sl[k] > a * dsl) a = -q->sl[k] / dsl;
-    if (dll < 0 && -q->ll[k] > a * dll) a = -q->ll[k] / dll;
+  for (i = l0; i < l1; ++i) {
+    const double dsl = q->hl[i] * (-q->rpl[i] + q->cdy[i]);
+    const double dll = (-q->rcl[i] - q->ll[i] * dsl) * q->isl[i];
+    const double t3 = -dsl * q->isl[i], t4 = -dll * q->ill[i], t34 = t3 > t4 ? t3 : t4;
+    q->dsl[i] = dsl;
+    q->dll[i] = dll;
+    q->wr2[i] = t34 > q->wr2[i] ? t34 : q->wr2[i];
   }
-  return a;
+  m = max_of(q->wr2, nr);
+  return m * amax > 1 ? 1.0 / m : amax;
 }
 
 /* the Newton matrix L = H + sum_g coef_g C_g C_g' + short rows, slacks eliminated */
 static void newton_matrix(tracopt_dqp *q) {
   int i, j, k, g, a, b;
-  const int ng = q->ng;
-  double w[NI];
-  for (i = 0; i < NI; ++i) {
-    q->isu[i] = 1.0 / q->su[i];
-    w[i] = q->lu[i] * q->isu[i];
+  const int ng = q->ng, nr = q->nr, s0 = q->s0, b0 = q->b0;
+  double *w = q->wr;
+  for (i = 0; i < nr; ++i) {
+    const double isu = 1.0 / q->su[i];
+    q->isu[i] = isu;
+    q->ilu[i] = q->hu[i] / (q->lu[i] + (1.0 - q->hu[i]));  /* 1/lu, 0 where masked */
+    w[i] = q->lu[i] * isu;
   }
-  for (k = 0; k < q->n_lower; ++k) {
-    q->isl[k] = 1.0 / q->sl[k];
-    w[q->lrow[k]] += q->ll[k] * q->isl[k];
+  for (i = q->l0; i < q->l1; ++i) {
+    const double isl = 1.0 / q->sl[i];
+    q->isl[i] = isl;
+    q->ill[i] = q->hl[i] / (q->ll[i] + (1.0 - q->hl[i]));
+    w[i] += q->ll[i] * isl;
   }
-  for (j = 0; j < NE; ++j) q->D[j] = q->He[j];
+  for (j = 0; j <= NE; ++j) q->D[j] = q->He[j];
   for (k = 0; k < q->n_bound; ++k) {  /* D_j without the dense rows of slack j */
-    i = q->bound[k];
-    q->D[q->row_slack[i]] += w[i] * q->ce[i] * q->ce[i];
+    i = b0 + k;
+    q->D[q->bs[k]] += w[i] * q->ce[i] * q->ce[i];
   }
   for (g = 0; g < ng; ++g) {
-    const int r1 = q->g_row[g][0], r2 = q->g_row[g][1], js = q->g_slack[g];
-    const double w1 = w[r1], w2 = r2 >= 0 ? w[r2] : 0;
-    if (js < 0) {
-      q->gcoef[g] = w1 + w2;
-      q->ga12[g] = 0;
-    } else {
-      const double c1 = q->row_sign[r1] * q->ce[r1];
-      const double c2 = r2 >= 0 ? q->row_sign[r2] * q->ce[r2] : 0;
-      const double dr = q->D[js];
-      q->D[js] = dr + w1 * c1 * c1 + w2 * c2 * c2;
-      q->ga12[g] = w1 * c1 + w2 * c2;
-      /* (w1 + w2) - a12^2 / D = [(w1 + w2) dr + w1 w2 (c1 - c2)^2] / D, no cancellation */
-      q->gcoef[g] = ((w1 + w2) * dr + w1 * w2 * (c1 - c2) * (c1 - c2)) / q->D[js];
-    }
+    const int js = q->gs[g];
+    const double w1 = w[g], w2 = w[ng + g];
+    const double c1 = q->ce[g], c2 = q->sgn2[g] * q->ce[ng + g];
+    const double dr = q->D[js], d = dr + w1 * c1 * c1 + w2 * c2 * c2;
+    q->D[js] = d;
+    q->ga12[g] = w1 * c1 + w2 * c2;
+    /* (w1 + w2) - a12^2 / D = [(w1 + w2) dr + w1 w2 (c1 - c2)^2] / D, no cancellation
+     * (without a slack: the spare slot, dr = D = 1, c1 = c2 = 0: w1 + w2) */
+    q->gcoef[g] = ((w1 + w2) * dr + w1 * w2 * (c1 - c2) * (c1 - c2)) / d;
   }
-  for (j = 0; j < NE; ++j) q->Dinv[j] = 1.0 / q->D[j];
+  for (j = 0; j <= NE; ++j) q->Dinv[j] = 1.0 / q->D[j];
   memcpy(q->L, q->H, sizeof q->L);  /* upper triangle used */
   /* + coef_g C_g C_g', four groups at a time (rank-four updates of the rows): the
    * groups are sorted by hi and C_g[j] = 0 for j >= hi_g, so the last one's hi serves */
@@ -570,71 +605,67 @@ static void newton_matrix(tracopt_dqp *q) {
     }
   }
   for (k = 0; k < q->n_short; ++k) {
-    const int r = q->shortr[k], j0 = q->sj[r][0], j1 = q->sj[r][1];
-    const double c0 = q->sc[r][0], c1 = q->sc[r][1];
-    q->L[j0][j0] += w[r] * c0 * c0;
-    q->L[j1][j1] += w[r] * c1 * c1;
-    if (j0 < j1) q->L[j0][j1] += w[r] * c0 * c1;
-    else if (j1 < j0) q->L[j1][j0] += w[r] * c0 * c1;
+    const int j0 = q->sj[k][0], j1 = q->sj[k][1];
+    const double c0 = q->sc[k][0], c1 = q->sc[k][1], wk = w[s0 + k];
+    q->L[j0][j0] += wk * c0 * c0;
+    q->L[j1][j1] += wk * c1 * c1;
+    if (j0 < j1) q->L[j0][j1] += wk * c0 * c1;
+    else if (j1 < j0) q->L[j1][j0] += wk * c0 * c1;
   }
 }
 
 int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
-  int it, i, j, k;
-  const int nl = q->n_lower;
+  int it, i, j, k, g;
+  const int nr = q->nr, ng = q->ng, s0 = q->s0, b0 = q->b0, l0 = q->l0, l1 = q->l1;
   const double inv_n = q->n_sides > 0 ? 1.0 / q->n_sides : 0;
-  double lr[NI];
+  double lr[2 * NI];
   memset(q->zu, 0, sizeof q->zu);
   memset(q->ze, 0, sizeof q->ze);
-  memset(q->cy, 0, sizeof q->cy);
-  for (i = 0; i < NI; ++i) {  /* at y = 0: the gap, at least SLACK0; missing sides SLACK0, 0 */
+  for (i = 0; i < nr; ++i) {  /* at y = 0: the gap, at least SLACK0; missing sides SLACK0, 0 */
+    q->cy[i] = 0;
     q->su[i] = q->hu[i] > 0 && q->bu[i] > SLACK0 ? q->bu[i] : SLACK0;
     q->lu[i] = q->hu[i];
+    q->sl[i] = q->hl[i] > 0 && q->bl[i] > SLACK0 ? q->bl[i] : SLACK0;
+    q->ll[i] = q->hl[i];
   }
-  for (k = 0; k < nl; ++k) {
-    q->sl[k] = q->bl[k] > SLACK0 ? q->bl[k] : SLACK0;
-    q->ll[k] = 1;
-  }
+  /* the lower sides are in [l0, l1) (outside: masked, their slacks and multipliers
+   * stay at SLACK0, 0 and their residuals and steps are not used) */
   q->status = TRACOPT_DQP_MAX_ITER;
   q->iter = 0;
   for (it = 0;; ++it) {
     double mu = 0, rd = 0, rp = 0, alpha, mu_aff, sigma;
     /* residuals */
-    for (i = 0; i < NI; ++i) {
+    for (i = 0; i < nr; ++i) {
       const double pu = q->hu[i] * (q->cy[i] + q->su[i] - q->bu[i]);
       q->rpu[i] = pu;
-      if (fabs(pu) > rp) rp = fabs(pu);
-      mu += q->su[i] * q->lu[i];
+      q->wr2[i] = fabs(pu);
+      q->psi[i] = q->su[i] * q->lu[i];
       lr[i] = q->lu[i];
     }
-    for (k = 0; k < nl; ++k) {
-      const int r = q->lrow[k];
-      const double pl = -q->cy[r] + q->sl[k] - q->bl[k];
-      q->rpl[k] = pl;
-      if (fabs(pl) > rp) rp = fabs(pl);
-      mu += q->sl[k] * q->ll[k];
-      lr[r] -= q->ll[k];
+    for (i = l0; i < l1; ++i) {
+      const double pl = q->hl[i] * (-q->cy[i] + q->sl[i] - q->bl[i]), al = fabs(pl);
+      q->rpl[i] = pl;
+      q->wr2[i] = al > q->wr2[i] ? al : q->wr2[i];
+      q->psi[i] += q->sl[i] * q->ll[i];
+      lr[i] -= q->ll[i];
     }
+    rp = max_of(q->wr2, nr);
+    mu = sum_of(q->psi, nr);
     mu *= inv_n;
     memcpy(q->rd_u, q->g, sizeof q->rd_u);  /* g + H zu (axpys along the rows of H) */
     for (j = 0; j < NU; ++j) {
       const double *Hj = q->H[j], t = q->zu[j];
       for (i = 0; i < NU; ++i) q->rd_u[i] += t * Hj[i];
     }
-    for (j = 0; j < NE; ++j) q->rd_e[j] = q->ge[j] + q->He[j] * q->ze[j];
-    for (k = 0; k < q->n_slacked; ++k) {
-      i = q->slacked[k];
-      q->rd_e[q->row_slack[i]] += q->ce[i] * lr[i];
-    }
-    for (j = 0; j < q->ng; ++j) q->gv[j] = 0;
-    for (k = 0; k < q->n_dense; ++k) {
-      i = q->dense[k];
-      q->gv[q->row_group[i]] += q->row_sign[i] * lr[i];
+    for (j = 0; j <= NE; ++j) q->rd_e[j] = q->ge[j] + q->He[j] * q->ze[j];
+    for (k = 0; k < q->n_bound; ++k) q->rd_e[q->bs[k]] += q->ce[b0 + k] * lr[b0 + k];
+    for (g = 0; g < ng; ++g) {
+      q->rd_e[q->gs[g]] += q->ce[g] * lr[g] + q->ce[ng + g] * lr[ng + g];
+      q->gv[g] = lr[g] + q->sgn2[g] * lr[ng + g];
     }
     for (k = 0; k < q->n_short; ++k) {
-      i = q->shortr[k];
-      q->rd_u[q->sj[i][0]] += q->sc[i][0] * lr[i];
-      q->rd_u[q->sj[i][1]] += q->sc[i][1] * lr[i];
+      q->rd_u[q->sj[k][0]] += q->sc[k][0] * lr[s0 + k];
+      q->rd_u[q->sj[k][1]] += q->sc[k][1] * lr[s0 + k];
     }
     ct_times(q, q->gv, q->rd_u, 1.0);
     for (i = 0; i < NU; ++i) if (fabs(q->rd_u[i]) > rd) rd = fabs(q->rd_u[i]);
@@ -649,34 +680,34 @@ int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
     newton_matrix(q);
     if (cholesky(q->L, q->Ldiag_inv)) { q->status = TRACOPT_DQP_NUMERICAL; break; }
     /* predictor (affine scaling) */
-    for (i = 0; i < NI; ++i) q->rcu[i] = q->su[i] * q->lu[i];
-    for (k = 0; k < nl; ++k) q->rcl[k] = q->sl[k] * q->ll[k];
+    for (i = 0; i < nr; ++i) q->rcu[i] = q->su[i] * q->lu[i];
+    for (i = l0; i < l1; ++i) q->rcl[i] = q->sl[i] * q->ll[i];
     alpha = direction(q, 1.0);
-    mu_aff = 0;
-    for (i = 0; i < NI; ++i)
-      mu_aff += (q->su[i] + alpha * q->dsu[i]) * (q->lu[i] + alpha * q->dlu[i]);
-    for (k = 0; k < nl; ++k)
-      mu_aff += (q->sl[k] + alpha * q->dsl[k]) * (q->ll[k] + alpha * q->dll[k]);
+    for (i = 0; i < nr; ++i)
+      q->psi[i] = (q->su[i] + alpha * q->dsu[i]) * (q->lu[i] + alpha * q->dlu[i]);
+    for (i = l0; i < l1; ++i)
+      q->psi[i] += (q->sl[i] + alpha * q->dsl[i]) * (q->ll[i] + alpha * q->dll[i]);
+    mu_aff = sum_of(q->psi, nr);
     mu_aff *= inv_n;
     sigma = mu_aff / mu;
     sigma = sigma * sigma * sigma;
     /* corrector */
-    for (i = 0; i < NI; ++i)
+    for (i = 0; i < nr; ++i)
       q->rcu[i] = q->hu[i] * (q->su[i] * q->lu[i] + q->dsu[i] * q->dlu[i] - sigma * mu);
-    for (k = 0; k < nl; ++k)
-      q->rcl[k] = q->sl[k] * q->ll[k] + q->dsl[k] * q->dll[k] - sigma * mu;
+    for (i = l0; i < l1; ++i)
+      q->rcl[i] = q->hl[i] * (q->sl[i] * q->ll[i] + q->dsl[i] * q->dll[i] - sigma * mu);
     alpha = FRACTION * direction(q, 1.0 / FRACTION);
     if (alpha > 1) alpha = 1;
     for (i = 0; i < NU; ++i) q->zu[i] += alpha * q->dzu[i];
-    for (j = 0; j < NE; ++j) q->ze[j] += alpha * q->dze[j];
-    for (i = 0; i < NI; ++i) {
+    for (j = 0; j <= NE; ++j) q->ze[j] += alpha * q->dze[j];
+    for (i = 0; i < nr; ++i) {
       q->cy[i] += alpha * q->cdy[i];
       q->su[i] += alpha * q->dsu[i];
       q->lu[i] += alpha * q->dlu[i];
     }
-    for (k = 0; k < nl; ++k) {
-      q->sl[k] += alpha * q->dsl[k];
-      q->ll[k] += alpha * q->dll[k];
+    for (i = l0; i < l1; ++i) {
+      q->sl[i] += alpha * q->dsl[i];
+      q->ll[i] += alpha * q->dll[i];
     }
   }
   /* the solution of the sparse QP */

@@ -78,42 +78,53 @@ typedef struct {
   int xrank[TRACOPT_DQP_NX];              /* xorder[xrank[p]] = p */
   int xstart[TRACOPT_DQP_NU];             /* hi_x[xorder[k]] > j for k >= xstart[j] */
   int he_idx[TRACOPT_DQP_NE];             /* position in Px of a slack's diagonal, -1 */
-  /* rows (of M, minus NB): kind 0 dense (member of group row_group, C = row_sign C_g),
+  /* rows (of M, minus NB): kind 0 dense (member of group row_group, C = +- C_g),
    * 1 short (C = sc0 e_sj0 + sc1 e_sj1), 2 slack bound; a slack coefficient ce */
   int row_kind[TRACOPT_DQP_NI], row_group[TRACOPT_DQP_NI], row_slack[TRACOPT_DQP_NI];
   int sj[TRACOPT_DQP_NI][2];
   int ng;                                 /* groups of dense rows, by increasing hi */
   int g_hi[TRACOPT_DQP_NI], g_row[TRACOPT_DQP_NI][2], g_slack[TRACOPT_DQP_NI];
   int gstart[TRACOPT_DQP_NU];             /* g_hi[g] > j for g >= gstart[j] */
-  int slack_group[TRACOPT_DQP_NE];        /* the group of a slack, -1 */
+  /* The rows as the interior point stores them, in blocks by kind (no index lists in
+   * its loops): [0, ng) the first row of each group, [ng, 2 ng) its second row (a
+   * padding row where a group has one: no sides, C = 0), then the short rows
+   * [s0, s0 + n_short) and the slack bounds [b0, nr). rin[ri]: a row's place; slacks
+   * are indexed 0 .. NE-1, and NE is a spare slot for rows and groups without one
+   * (its D is 1, its coupling 0). */
+  int nr, s0, b0, n_short, n_bound, rin[TRACOPT_DQP_NI];
+  int gs[TRACOPT_DQP_NI];                 /* the slack of group g (NE: none) */
+  int bs[TRACOPT_DQP_NI];                 /* the slack of bound row b0 + k */
   /* condensed QP, per step */
   double T[TRACOPT_DQP_NX][TRACOPT_DQP_NU], s[TRACOPT_DQP_NX];
   double TT[TRACOPT_DQP_NU][TRACOPT_DQP_NX], YT[TRACOPT_DQP_NU][TRACOPT_DQP_NX];
   double H[TRACOPT_DQP_NU][TRACOPT_DQP_NU], g[TRACOPT_DQP_NU];  /* H: both triangles */
-  double He[TRACOPT_DQP_NE], ge[TRACOPT_DQP_NE];
+  double He[TRACOPT_DQP_NE + 1], ge[TRACOPT_DQP_NE + 1];
   double CT[TRACOPT_DQP_NU][TRACOPT_DQP_NI];  /* C of the groups, by columns */
   double Cg[TRACOPT_DQP_NI][TRACOPT_DQP_NU];  /* the same by rows (Cg[g][j] = CT[j][g]) */
-  double row_sign[TRACOPT_DQP_NI], ce[TRACOPT_DQP_NI], sc[TRACOPT_DQP_NI][2];
-  /* the sides of the rows: C_r y + su = bu (upper side, every row; a missing one has
-   * mask hu = 0 and stays at su = 1, lu = 0), -C_r y + sl = bl (lower sides, only the
-   * rows lrow[0 .. n_lower-1]); slacks su, sl >= 0, multipliers lu, ll >= 0 */
-  int n_sides, n_lower, lrow[TRACOPT_DQP_NI];
-  double hu[TRACOPT_DQP_NI], bu[TRACOPT_DQP_NI], bl[TRACOPT_DQP_NI];
-  /* row lists by kind, and the rows with a slack */
-  int n_dense, dense[TRACOPT_DQP_NI], n_short, shortr[TRACOPT_DQP_NI];
-  int n_slacked, slacked[TRACOPT_DQP_NI], n_bound, bound[TRACOPT_DQP_NI];
-  /* iterates and work */
-  double zu[TRACOPT_DQP_NU], ze[TRACOPT_DQP_NE];
-  double su[TRACOPT_DQP_NI], sl[TRACOPT_DQP_NI], lu[TRACOPT_DQP_NI], ll[TRACOPT_DQP_NI];
-  double dsu[TRACOPT_DQP_NI], dsl[TRACOPT_DQP_NI], dlu[TRACOPT_DQP_NI], dll[TRACOPT_DQP_NI];
-  double rpu[TRACOPT_DQP_NI], rpl[TRACOPT_DQP_NI], rcu[TRACOPT_DQP_NI], rcl[TRACOPT_DQP_NI];
-  double isu[TRACOPT_DQP_NI], isl[TRACOPT_DQP_NI];
-  double cy[TRACOPT_DQP_NI], cdy[TRACOPT_DQP_NI], psi[TRACOPT_DQP_NI];
+  double sgn2[TRACOPT_DQP_NI];            /* C of row ng + g = sgn2[g] C_g (0: padding) */
+  double sc[TRACOPT_DQP_NI][2];           /* the short rows' coefficients (by k) */
+  /* both sides of every row (by place i): C_i y + su = bu (upper side, mask hu) and
+   * -C_i y + sl = bl (lower side, mask hl); a missing side (mask 0) stays at slack 0.5,
+   * multiplier 0; ce the row's slack coefficient (0 without a slack) */
+  int n_sides, l0, l1;                   /* the lower sides are in [l0, l1) */
+  double hu[2 * TRACOPT_DQP_NI], bu[2 * TRACOPT_DQP_NI], hl[2 * TRACOPT_DQP_NI];
+  double bl[2 * TRACOPT_DQP_NI], ce[2 * TRACOPT_DQP_NI];
+  /* iterates and work (by place) */
+  double zu[TRACOPT_DQP_NU], ze[TRACOPT_DQP_NE + 1];
+#define TRACOPT_DQP_ROWS_ (2 * TRACOPT_DQP_NI)
+  double su[TRACOPT_DQP_ROWS_], sl[TRACOPT_DQP_ROWS_], lu[TRACOPT_DQP_ROWS_];
+  double ll[TRACOPT_DQP_ROWS_], dsu[TRACOPT_DQP_ROWS_], dsl[TRACOPT_DQP_ROWS_];
+  double dlu[TRACOPT_DQP_ROWS_], dll[TRACOPT_DQP_ROWS_], rpu[TRACOPT_DQP_ROWS_];
+  double rpl[TRACOPT_DQP_ROWS_], rcu[TRACOPT_DQP_ROWS_], rcl[TRACOPT_DQP_ROWS_];
+  double isu[TRACOPT_DQP_ROWS_], isl[TRACOPT_DQP_ROWS_], ilu[TRACOPT_DQP_ROWS_];
+  double ill[TRACOPT_DQP_ROWS_], wr[TRACOPT_DQP_ROWS_], wr2[TRACOPT_DQP_ROWS_];
+  double cy[TRACOPT_DQP_ROWS_], cdy[TRACOPT_DQP_ROWS_], psi[TRACOPT_DQP_ROWS_];
   double gv[TRACOPT_DQP_NI], gcoef[TRACOPT_DQP_NI], ga12[TRACOPT_DQP_NI];
   /* the Newton matrix, then its Cholesky factor R (R'R, R[i][j] for j >= i) */
   double L[TRACOPT_DQP_NU][TRACOPT_DQP_NU], Ldiag_inv[TRACOPT_DQP_NU];
-  double D[TRACOPT_DQP_NE], Dinv[TRACOPT_DQP_NE], rd_u[TRACOPT_DQP_NU], rd_e[TRACOPT_DQP_NE];
-  double dzu[TRACOPT_DQP_NU], dze[TRACOPT_DQP_NE], be[TRACOPT_DQP_NE];
+  double D[TRACOPT_DQP_NE + 1], Dinv[TRACOPT_DQP_NE + 1], rd_u[TRACOPT_DQP_NU];
+  double rd_e[TRACOPT_DQP_NE + 1];
+  double dzu[TRACOPT_DQP_NU], dze[TRACOPT_DQP_NE + 1], be[TRACOPT_DQP_NE + 1];
   /* result */
   double z[TRACOPT_MPC_NW];               /* the solution of the sparse QP */
   int iter, status;
