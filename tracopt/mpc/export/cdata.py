@@ -2,7 +2,8 @@
 
 * :func:`generate_function`: a ``casadi.Function`` as C99 (``CodeGenerator`` with a header,
   ``casadi_int`` = int, no CasADi runtime, no main), renamed and made warning-free
-  (``-Wall -Wextra``: CasADi leaves some work arguments unused);
+  (``-Wall -Wextra``: CasADi leaves some work arguments unused), its ``fmax``/``fmin``
+  written inline (the same values, without a call into libm);
 * :func:`data_sources`: ``tracopt_mpc_data.h`` / ``.c``, the sizes, the settings and the
   index tables of one step (the OCP's layout :func:`tracopt.mpc.layout.layout`, its
   shift :func:`tracopt.mpc.layout.shift_index`, the variable scales
@@ -45,6 +46,20 @@ def _void_unused(code: str) -> str:
     return _DEFINITION.sub(fix, code)
 
 
+#: CasADi's C99 bodies of casadi_fmax / casadi_fmin (a call into libm each: without
+#: -ffinite-math-only the compiler does not inline fmax) and their inline equivalents:
+#: the larger (smaller) of x and y, and the number if one of them is NaN (C99 7.12.12).
+_FMAX = (("  return fmax(x, y);", "  return (x > y || y != y) ? x : y;  /* fmax(x, y) */"),
+         ("  return fmin(x, y);", "  return (x < y || y != y) ? x : y;  /* fmin(x, y) */"))
+
+
+def _inline_fmax(code: str) -> str:
+    """CasADi's ``casadi_fmax``/``casadi_fmin`` without the libm call (same results)."""
+    for old, new in _FMAX:
+        code = code.replace(old, new)
+    return code
+
+
 def generate_function(fn: ca.Function, name: str, folder: Path) -> tuple:
     """Write ``fn`` as ``<name>.c`` and ``<name>.h`` into ``folder``; (sz_arg, sz_res, sz_iw, sz_w).
 
@@ -61,7 +76,7 @@ def generate_function(fn: ca.Function, name: str, folder: Path) -> tuple:
         gen.generate(f"{tmp}{os.sep}")
         code = (Path(tmp) / f"{name}.c").read_text()
         header = (Path(tmp) / f"{name}.h").read_text()
-    (folder / f"{name}.c").write_text(_void_unused(code))
+    (folder / f"{name}.c").write_text(_inline_fmax(_void_unused(code)))
     (folder / f"{name}.h").write_text(header)
     return renamed.sz_arg(), renamed.sz_res(), renamed.sz_iw(), renamed.sz_w()
 
