@@ -293,7 +293,9 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
     for (j = 0; j < hr; ++j) Tr[j] *= inv;
   }
   /* 2. cost: H = E'PE (lower triangle), g = E't with t = P [s; 0] + q. The torque rows
-   * of E'PE directly, the state rows as TT'YT with Y = (P E) by rows of the states */
+   * of E'PE directly; the state rows Y = (P E) by rows of the states, then
+   * H += T_p' Y_p, g += t_p T_p by runs of states with the same hi_x (rank-three
+   * updates along the rows of H; T_p[j] = 0 for j >= hi_x[p]) */
   memset(q->H, 0, sizeof q->H);
   memset(q->g, 0, sizeof q->g);
   for (a = 0; a < NW; ++a) {
@@ -301,7 +303,7 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
     double ta;
     if (q->kind[a] == SLACK) continue;
     ta = qv[a];
-    for (j = 0; j < NU; ++j) y[j] = 0;
+    memset(y, 0, sizeof y);
     for (k = q->prow[a]; k < q->prow[a + 1]; ++k) {  /* y = (P E)_a, ta = t_a */
       const double v = Px[q->pidx[k]];
       c = q->pcol[k];
@@ -317,9 +319,9 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
       }
     }
     if (q->kind[a] == STATE) {
-      const int p = q->pos[a], hp = q->hi_x[p], kk = q->xrank[p];
-      for (j = 0; j < hp; ++j) q->YT[j][kk] = y[j];
-      tx[kk] = ta;
+      const int p = q->pos[a];
+      memcpy(q->Y[p], y, sizeof y);
+      tx[p] = ta;
     } else {
       const int p = q->pos[a];
       const int m = p < len - 1 ? p : len - 1;
@@ -327,15 +329,30 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
       for (j = 0; j <= m; ++j) q->H[p][j] += y[j];
     }
   }
-  for (k = 0; k < NX; ++k) {
-    const int p = q->xorder[k], hp = q->hi_x[p];
-    for (j = 0; j < hp; ++j) q->TT[j][k] = q->T[p][j];
-  }
-  for (i = 0; i < NU; ++i) {
-    const int k0 = q->xstart[i];
-    const double *ti = q->TT[i];
-    q->g[i] += dot(ti, tx, k0, NX);
-    for (j = 0; j <= i; ++j) q->H[i][j] += dot(ti, q->YT[j], k0, NX);
+  for (k = 0; k < NX;) {
+    const int p0 = q->xorder[k], hp = q->hi_x[p0];
+    const double *T0 = q->T[p0], *Y0 = q->Y[p0];
+    if (k + 2 < NX && q->hi_x[q->xorder[k + 2]] == hp) {  /* three states */
+      const int p1 = q->xorder[k + 1], p2 = q->xorder[k + 2];
+      const double *T1 = q->T[p1], *T2 = q->T[p2], *Y1 = q->Y[p1], *Y2 = q->Y[p2];
+      const double t0 = tx[p0], t1 = tx[p1], t2 = tx[p2];
+      for (i = 0; i < hp; ++i) {
+        double *restrict Hi = q->H[i];
+        const double a0 = T0[i], a1 = T1[i], a2 = T2[i];
+        for (j = 0; j <= i; ++j) Hi[j] += (a0 * Y0[j] + a1 * Y1[j]) + a2 * Y2[j];
+        q->g[i] += (t0 * a0 + t1 * a1) + t2 * a2;
+      }
+      k += 3;
+    } else {
+      const double t0 = tx[p0];
+      for (i = 0; i < hp; ++i) {
+        double *restrict Hi = q->H[i];
+        const double a0 = T0[i];
+        for (j = 0; j <= i; ++j) Hi[j] += a0 * Y0[j];
+        q->g[i] += t0 * a0;
+      }
+      k += 1;
+    }
   }
   for (i = 0; i < NU; ++i)  /* the upper triangle of H */
     for (j = i + 1; j < NU; ++j) q->H[i][j] = q->H[j][i];

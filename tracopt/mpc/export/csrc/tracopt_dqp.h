@@ -96,7 +96,7 @@ typedef struct {
   int bs[TRACOPT_DQP_NI];                 /* the slack of bound row b0 + k */
   /* condensed QP, per step */
   double T[TRACOPT_DQP_NX][TRACOPT_DQP_NU], s[TRACOPT_DQP_NX];
-  double TT[TRACOPT_DQP_NU][TRACOPT_DQP_NX], YT[TRACOPT_DQP_NU][TRACOPT_DQP_NX];
+  double Y[TRACOPT_DQP_NX][TRACOPT_DQP_NU];  /* (P E) by rows of the states */
   double H[TRACOPT_DQP_NU][TRACOPT_DQP_NU], g[TRACOPT_DQP_NU];  /* H: both triangles */
   double He[TRACOPT_DQP_NE + 1], ge[TRACOPT_DQP_NE + 1];
   double CT[TRACOPT_DQP_NU][TRACOPT_DQP_NI];  /* C of the groups, by columns */
