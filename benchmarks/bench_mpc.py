@@ -23,7 +23,12 @@ and bss by ``size``); the time of tracopt_mpc_set_soil (the force table of a soi
 Targets: issue 4, median <= 10 ms (NMPC), <= 1 ms (RTI, generated code); issue 14, the
 C step (N = 20) median <= 100 us and max <= 250 us.
 
-    python benchmarks/bench_mpc.py [--steps 40] [--exact] [--no-c]
+With ``--c-only`` only the two exported C controllers run (for before/after comparisons
+of the C code, interleaved with a run of another checkout); ``--cflags`` builds them
+with other compiler flags than the exported Makefile's portable default (report such a
+target-tuned build separately from the default).
+
+    python benchmarks/bench_mpc.py [--steps 40] [--exact] [--no-c | --c-only] [--cflags F]
 """
 
 from __future__ import annotations
@@ -68,7 +73,12 @@ def main():
     ap.add_argument("--steps", type=int, default=40)
     ap.add_argument("--exact", action="store_true")
     ap.add_argument("--no-c", action="store_true", help="leave out the exported C controller")
+    ap.add_argument("--c-only", action="store_true", help="only the exported C controllers")
+    ap.add_argument("--cflags", default=None,
+                    help="CFLAGS of the C controllers (default: the exported Makefile's)")
     args = ap.parse_args()
+    if args.no_c and args.c_only:
+        ap.error("--no-c and --c-only exclude each other")
     st = OCPSettings()
     table = dataclasses.replace(st, prediction_forces="table")
     sc = Scenario(tracopt.soils.get("lunar"), duration=args.steps * st.dt,
@@ -78,9 +88,12 @@ def main():
                 "rti (casadi VM)": RTI(st, compiled=False, qp_backend="qpsolvers"),
                 "nmpc (exact H, C)": NMPC(st),
                 "nmpc (GN H, C)": NMPC(st, hessian="gauss-newton")}
+    if args.c_only:
+        variants = {}
     if not args.no_c:
-        variants[C_TABLE] = CController(table)
-        variants[C_QUAD] = CController(st)
+        print(f"C controllers built with CFLAGS = {args.cflags or 'the Makefile default'}")
+        variants[C_TABLE] = CController(table, cflags=args.cflags)
+        variants[C_QUAD] = CController(st, cflags=args.cflags)
     if args.exact:
         variants["nmpc (exact H, SX VM)"] = NMPC(st, hessian="exact-sx")
     print("load average (1, 5, 15 min) before: %.2f %.2f %.2f" % os.getloadavg())
@@ -93,11 +106,14 @@ def main():
         print(f"{name:<36} median {np.median(times[name]):9.3f} ms   max "
               f"{times[name].max():9.3f} ms   iterations {its:5.0f}   failures {run.failures}")
     print("load average (1, 5, 15 min) after:  %.2f %.2f %.2f" % os.getloadavg())
+    med = {name: np.median(t) for name, t in times.items()}
+    if args.c_only:
+        _report_c({name: variants[name] for name in (C_TABLE, C_QUAD)}, med)
+        return
     pi = np.median(times["pi"])
     print("\nratios of medians (same run):")
     for name, t in times.items():
         print(f"  {name:<36} / pi = {np.median(t) / pi:10.1f}")
-    med = {name: np.median(t) for name, t in times.items()}
     print(f"  nmpc / rti (generated)                 = "
           f"{med['nmpc (exact H, C)'] / med[RTI_QPSOLVERS]:.2f}")
     print(f"  rti VM / rti generated                 = "

@@ -45,7 +45,8 @@ class BuildError(TracoptError, RuntimeError):
 
 
 class _Options(ctypes.Structure):
-    _fields_ = [("tol", ctypes.c_double), ("max_iter", ctypes.c_int), ("shift_plan", ctypes.c_int)]
+    _fields_ = [("tol", ctypes.c_double), ("max_iter", ctypes.c_int), ("shift_plan", ctypes.c_int),
+                ("warm_start", ctypes.c_int)]
 
 
 class _Params(ctypes.Structure):
@@ -135,6 +136,10 @@ class CController:
         Interior-point tolerance (scaled units of the QP, ``tracopt_mpc_options.tol``).
     max_iter : int
         Interior-point iteration cap a step.
+    warm_start : bool
+        Start the interior point from the last solved QP's slacks and multipliers
+        (``tracopt_mpc_options.warm_start``; 2-3 iterations a step instead of 5, the same
+        solution to ``tol``); False: always the cold start.
     cflags : str, optional
         Compiler flags of the build (default: those of the exported Makefile).
 
@@ -170,7 +175,7 @@ class CController:
     name = "rti-c"
 
     def __init__(self, settings: OCPSettings, *, tol: float = 1e-6, max_iter: int = 30,
-                 cflags: str | None = None):
+                 warm_start: bool = True, cflags: str | None = None):
         if not isinstance(settings, OCPSettings):
             raise InputError(f"settings must be a tracopt.mpc.OCPSettings, got "
                              f"{type(settings).__name__}")
@@ -178,6 +183,8 @@ class CController:
             raise InputError(f"tol must be a number > 0, got {tol!r}")
         if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
             raise InputError(f"max_iter must be an integer >= 1, got {max_iter!r}")
+        if not isinstance(warm_start, bool):
+            raise InputError(f"warm_start must be True or False, got {warm_start!r}")
         self.settings = settings
         self.library = built_library(settings, cflags)
         lib = self._lib = ctypes.CDLL(str(self.library))
@@ -195,7 +202,7 @@ class CController:
         lib.tracopt_mpc_plan.restype = dbl
         self.memory_bytes = int(lib.tracopt_mpc_mem_size())
         self._mem = (ctypes.c_double * (self.memory_bytes // 8 + 1))()
-        self._options = _Options(float(tol), max_iter, 1)
+        self._options = _Options(float(tol), max_iter, 1, int(warm_start))
         status = lib.tracopt_mpc_init(self._mem, ctypes.byref(self._options))
         if status != 0:
             raise BuildError(f"tracopt_mpc_init failed: {STATUS.get(status, status)}")

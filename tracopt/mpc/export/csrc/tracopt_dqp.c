@@ -19,6 +19,10 @@
  * the soil switch) in soil-change, against 6, 6, 7 (18) with 1 and 0.995 (tol 1e-6) */
 #define SLACK0 0.5
 #define FRACTION 0.9995
+/* the warm start (tracopt_dqp_settings.warm): the slacks and multipliers of the last
+ * solved QP, each at least WARM_MIN; 2-3 iterations a step instead of 5 in the three
+ * closed loops (table and quadrature forces) */
+#define WARM_MIN 0.01
 
 enum { STATE = 0, TORQUE = 1, SLACK = 2 };
 enum { DENSE = 0, SHORT = 1, BOUND = 2 };
@@ -504,14 +508,28 @@ static void chol_solve(const tracopt_dqp *q, double *x) {
     x[k] = (x[k] - dot(q->L[k], x, k + 1, NU)) * q->Ldiag_inv[k];
 }
 
-/* Newton direction for the complementarity residuals rcu, rcl (set by the caller); the
- * largest step in (0, amax] to the boundary of the sides (returned) */
-static double direction(tracopt_dqp *q, double amax) {
+/* Newton direction for the complementarity residuals rcu, rcl: the predictor's
+ * (corrector 0: rc = s l) or the corrector's (rc = s l + ds dl - smu, with the
+ * predictor's steps ds, dl); the largest step in (0, amax] to the boundary of the
+ * sides (returned) */
+static double direction(tracopt_dqp *q, double amax, int corrector, double smu) {
   int i, j, k, g;
   const int ng = q->ng, nr = q->nr, s0 = q->s0, b0 = q->b0, l0 = q->l0, l1 = q->l1;
   double bu[NU], m;
-  for (i = 0; i < nr; ++i) q->psi[i] = (q->lu[i] * q->rpu[i] - q->rcu[i]) * q->isu[i];
-  for (i = l0; i < l1; ++i) q->psi[i] -= (q->ll[i] * q->rpl[i] - q->rcl[i]) * q->isl[i];
+  for (i = 0; i < nr; ++i) {
+    const double rc = corrector
+        ? q->hu[i] * (q->su[i] * q->lu[i] + q->dsu[i] * q->dlu[i] - smu)
+        : q->su[i] * q->lu[i];
+    q->rcu[i] = rc;
+    q->psi[i] = (q->lu[i] * q->rpu[i] - rc) * q->isu[i];
+  }
+  for (i = l0; i < l1; ++i) {
+    const double rc = corrector
+        ? q->hl[i] * (q->sl[i] * q->ll[i] + q->dsl[i] * q->dll[i] - smu)
+        : q->sl[i] * q->ll[i];
+    q->rcl[i] = rc;
+    q->psi[i] -= (q->ll[i] * q->rpl[i] - rc) * q->isl[i];
+  }
   for (j = 0; j <= NE; ++j) q->be[j] = -q->rd_e[j];
   for (k = 0; k < q->n_bound; ++k) q->be[q->bs[k]] -= q->ce[b0 + k] * q->psi[b0 + k];
   for (g = 0; g < ng; ++g) {  /* the rows of the group, the slack block eliminated */
@@ -631,6 +649,39 @@ static void newton_matrix(tracopt_dqp *q) {
   }
 }
 
+/* (step 1) the rows' step alpha: cy, s, lambda; then their residuals: rpu, rpl, the
+ * largest |rp| a row (wr2), s'lambda a row (psi), lambda_u - lambda_l (lr) */
+static void update_rows(tracopt_dqp *q, int step, double alpha, double *lr) {
+  int i;
+  const int nr = q->nr, l0 = q->l0, l1 = q->l1;
+  for (i = 0; i < nr; ++i) {
+    double pu;
+    if (step) {
+      q->cy[i] += alpha * q->cdy[i];
+      q->su[i] += alpha * q->dsu[i];
+      q->lu[i] += alpha * q->dlu[i];
+    }
+    pu = q->hu[i] * (q->cy[i] + q->su[i] - q->bu[i]);
+    q->rpu[i] = pu;
+    q->wr2[i] = fabs(pu);
+    q->psi[i] = q->su[i] * q->lu[i];
+    lr[i] = q->lu[i];
+  }
+  for (i = l0; i < l1; ++i) {
+    double pl, al;
+    if (step) {
+      q->sl[i] += alpha * q->dsl[i];
+      q->ll[i] += alpha * q->dll[i];
+    }
+    pl = q->hl[i] * (-q->cy[i] + q->sl[i] - q->bl[i]);
+    al = fabs(pl);
+    q->rpl[i] = pl;
+    q->wr2[i] = al > q->wr2[i] ? al : q->wr2[i];
+    q->psi[i] += q->sl[i] * q->ll[i];
+    lr[i] -= q->ll[i];
+  }
+}
+
 int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
   int it, i, j, k, g;
   const int nr = q->nr, ng = q->ng, s0 = q->s0, b0 = q->b0, l0 = q->l0, l1 = q->l1;
@@ -638,12 +689,22 @@ int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
   double lr[2 * NI];
   memset(q->zu, 0, sizeof q->zu);
   memset(q->ze, 0, sizeof q->ze);
-  for (i = 0; i < nr; ++i) {  /* at y = 0: the gap, at least SLACK0; missing sides SLACK0, 0 */
-    q->cy[i] = 0;
-    q->su[i] = q->hu[i] > 0 && q->bu[i] > SLACK0 ? q->bu[i] : SLACK0;
-    q->lu[i] = q->hu[i];
-    q->sl[i] = q->hl[i] > 0 && q->bl[i] > SLACK0 ? q->bl[i] : SLACK0;
-    q->ll[i] = q->hl[i];
+  if (set->warm && q->warm) {  /* the last solution's slacks and multipliers, >= WARM_MIN */
+    for (i = 0; i < nr; ++i) {
+      q->cy[i] = 0;
+      q->su[i] = q->hu[i] > 0 ? (q->su[i] > WARM_MIN ? q->su[i] : WARM_MIN) : SLACK0;
+      q->lu[i] = q->hu[i] > 0 ? (q->lu[i] > WARM_MIN ? q->lu[i] : WARM_MIN) : 0;
+      q->sl[i] = q->hl[i] > 0 ? (q->sl[i] > WARM_MIN ? q->sl[i] : WARM_MIN) : SLACK0;
+      q->ll[i] = q->hl[i] > 0 ? (q->ll[i] > WARM_MIN ? q->ll[i] : WARM_MIN) : 0;
+    }
+  } else {  /* at y = 0: the gap, at least SLACK0; missing sides SLACK0, 0 */
+    for (i = 0; i < nr; ++i) {
+      q->cy[i] = 0;
+      q->su[i] = q->hu[i] > 0 && q->bu[i] > SLACK0 ? q->bu[i] : SLACK0;
+      q->lu[i] = q->hu[i];
+      q->sl[i] = q->hl[i] > 0 && q->bl[i] > SLACK0 ? q->bl[i] : SLACK0;
+      q->ll[i] = q->hl[i];
+    }
   }
   /* the lower sides are in [l0, l1) (outside: masked, their slacks and multipliers
    * stay at SLACK0, 0 and their residuals and steps are not used) */
@@ -651,21 +712,8 @@ int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
   q->iter = 0;
   for (it = 0;; ++it) {
     double mu = 0, rd = 0, rp = 0, alpha, mu_aff, sigma;
-    /* residuals */
-    for (i = 0; i < nr; ++i) {
-      const double pu = q->hu[i] * (q->cy[i] + q->su[i] - q->bu[i]);
-      q->rpu[i] = pu;
-      q->wr2[i] = fabs(pu);
-      q->psi[i] = q->su[i] * q->lu[i];
-      lr[i] = q->lu[i];
-    }
-    for (i = l0; i < l1; ++i) {
-      const double pl = q->hl[i] * (-q->cy[i] + q->sl[i] - q->bl[i]), al = fabs(pl);
-      q->rpl[i] = pl;
-      q->wr2[i] = al > q->wr2[i] ? al : q->wr2[i];
-      q->psi[i] += q->sl[i] * q->ll[i];
-      lr[i] -= q->ll[i];
-    }
+    /* residuals (the rows': update_rows) */
+    if (it == 0) update_rows(q, 0, 0.0, lr);
     rp = max_of(q->wr2, nr);
     mu = sum_of(q->psi, nr);
     mu *= inv_n;
@@ -697,9 +745,7 @@ int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
     newton_matrix(q);
     if (cholesky(q->L, q->Ldiag_inv)) { q->status = TRACOPT_DQP_NUMERICAL; break; }
     /* predictor (affine scaling) */
-    for (i = 0; i < nr; ++i) q->rcu[i] = q->su[i] * q->lu[i];
-    for (i = l0; i < l1; ++i) q->rcl[i] = q->sl[i] * q->ll[i];
-    alpha = direction(q, 1.0);
+    alpha = direction(q, 1.0, 0, 0.0);
     for (i = 0; i < nr; ++i)
       q->psi[i] = (q->su[i] + alpha * q->dsu[i]) * (q->lu[i] + alpha * q->dlu[i]);
     for (i = l0; i < l1; ++i)
@@ -709,24 +755,13 @@ int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
     sigma = mu_aff / mu;
     sigma = sigma * sigma * sigma;
     /* corrector */
-    for (i = 0; i < nr; ++i)
-      q->rcu[i] = q->hu[i] * (q->su[i] * q->lu[i] + q->dsu[i] * q->dlu[i] - sigma * mu);
-    for (i = l0; i < l1; ++i)
-      q->rcl[i] = q->hl[i] * (q->sl[i] * q->ll[i] + q->dsl[i] * q->dll[i] - sigma * mu);
-    alpha = FRACTION * direction(q, 1.0 / FRACTION);
+    alpha = FRACTION * direction(q, 1.0 / FRACTION, 1, sigma * mu);
     if (alpha > 1) alpha = 1;
     for (i = 0; i < NU; ++i) q->zu[i] += alpha * q->dzu[i];
     for (j = 0; j <= NE; ++j) q->ze[j] += alpha * q->dze[j];
-    for (i = 0; i < nr; ++i) {
-      q->cy[i] += alpha * q->cdy[i];
-      q->su[i] += alpha * q->dsu[i];
-      q->lu[i] += alpha * q->dlu[i];
-    }
-    for (i = l0; i < l1; ++i) {
-      q->sl[i] += alpha * q->dsl[i];
-      q->ll[i] += alpha * q->dll[i];
-    }
+    update_rows(q, 1, alpha, lr);
   }
+  q->warm = q->status == TRACOPT_DQP_SOLVED;
   /* the solution of the sparse QP */
   for (i = 0; i < NW; ++i) {
     const int p = q->pos[i];

@@ -26,7 +26,9 @@
  *
  * Interior point. Mehrotra's predictor-corrector method on the condensed QP: each side
  * (upper, lower) of a row gets a slack s >= 0 and a multiplier lambda >= 0; cold start
- * at z_U = z_E = 0 (the linearisation point), s = max(0.5, bound gap), lambda = 1; one
+ * at z_U = z_E = 0 (the linearisation point), s = max(0.5, bound gap), lambda = 1, or
+ * a warm start (settings.warm, after a solved QP): z = 0 and the last solution's s and
+ * lambda, each at least 0.01 (the QP of the next RTI step is close to the last); one
  * common step length with fraction to the boundary 0.9995. Each iteration eliminates the
  * QP's slack variables z_E (their block of the Newton matrix is diagonal; the rows of a
  * group enter the Schur complement as one rank-one term whose coefficient is formed
@@ -62,6 +64,8 @@
 typedef struct {
   double tol;    /* residuals and mu below tol (scaled units of z) */
   int max_iter;  /* deterministic cap on the iterations */
+  int warm;      /* 1: start from the last solved QP's slacks and multipliers (if the
+                    last solve succeeded; each at least 0.01), 0: the cold start */
 } tracopt_dqp_settings;
 
 typedef struct {
@@ -128,6 +132,7 @@ typedef struct {
   /* result */
   double z[TRACOPT_MPC_NW];               /* the solution of the sparse QP */
   int iter, status;
+  int warm;                               /* the last solve succeeded (a warm start) */
   double res_d, res_p, mu;
 } tracopt_dqp;
 

@@ -12,11 +12,13 @@ void tracopt_mpc_default_options(tracopt_mpc_options *opt) {
   opt->tol = 1e-6;
   opt->max_iter = 30;
   opt->shift_plan = 1;
+  opt->warm_start = 1;
 }
 
 static int valid(const tracopt_mpc_options *o) {
   return o->tol > 0 && isfinite(o->tol) && o->max_iter >= 1 &&
-         (o->shift_plan == 0 || o->shift_plan == 1);
+         (o->shift_plan == 0 || o->shift_plan == 1) &&
+         (o->warm_start == 0 || o->warm_start == 1);
 }
 
 int tracopt_mpc_set_options(tracopt_mpc_mem *mem, const tracopt_mpc_options *opt) {
@@ -40,6 +42,7 @@ int tracopt_mpc_init(tracopt_mpc_mem *mem, const tracopt_mpc_options *opt) {
 void tracopt_mpc_reset(tracopt_mpc_mem *mem) {
   mem->have_plan = 0;
   mem->have_guess = 0;
+  mem->qp.warm = 0;
 }
 
 void tracopt_mpc_set_guess(tracopt_mpc_mem *mem, const double w[TRACOPT_MPC_NW]) {
@@ -70,6 +73,7 @@ int tracopt_mpc_set_soil(tracopt_mpc_mem *mem, const double soil[TRACOPT_MPC_N_S
 #endif
   memcpy(mem->soil, soil, sizeof mem->soil);
   mem->have_soil = 1;
+  mem->qp.warm = 0;  /* a new soil: the interior point starts cold */
   return TRACOPT_MPC_OK;
 }
 
@@ -152,6 +156,7 @@ int tracopt_mpc_step(tracopt_mpc_mem *mem, const double x[3], double u_prev,
     }
     set.tol = mem->opt.tol;
     set.max_iter = mem->opt.max_iter;
+    set.warm = mem->opt.warm_start;
     st = tracopt_dqp_condense(qp, mem->Px, mem->q, mem->Mx, mem->l, mem->u);
     if (st == TRACOPT_DQP_SOLVED) st = tracopt_dqp_solve(qp, &set);
     else qp->iter = 0;

@@ -93,6 +93,11 @@ typedef struct {
   int shift_plan;  /* 1 (default): linearise along the previous plan shifted by one
                       interval (the real-time iteration); 0: along the plan itself
                       (repeated steps at one state are then an SQP method) */
+  int warm_start;  /* 1 (default): the interior point starts from the slacks and
+                      multipliers of the last solved QP (2-3 iterations a step instead
+                      of 5; the solution is the same to tol); cold after
+                      tracopt_mpc_init, tracopt_mpc_reset, tracopt_mpc_set_soil and a
+                      failed step. 0: always the cold start */
 } tracopt_mpc_options;
 
 /* Run-time parameters of a step (they may change at every step). */
@@ -140,13 +145,13 @@ typedef struct {
   tracopt_dqp qp;
 } tracopt_mpc_mem;
 
-/* The default options (tol 1e-6, max_iter 30, shift_plan 1). */
+/* The default options (tol 1e-6, max_iter 30, shift_plan 1, warm_start 1). */
 void tracopt_mpc_default_options(tracopt_mpc_options *opt);
 
 /* Initialise mem (all of it) with the options (NULL: the defaults). No plan, no soil.
  * Returns TRACOPT_MPC_OK, or TRACOPT_MPC_BAD_STRUCTURE (see above), or
  * TRACOPT_MPC_BAD_INPUT for options out of range (tol <= 0 or not finite,
- * max_iter < 1, shift_plan not 0 or 1). */
+ * max_iter < 1, shift_plan or warm_start not 0 or 1). */
 int tracopt_mpc_init(tracopt_mpc_mem *mem, const tracopt_mpc_options *opt);
 
 /* Replace the options (as for tracopt_mpc_init; the plan and the soil stay).
@@ -173,7 +178,8 @@ int tracopt_mpc_set_soil(tracopt_mpc_mem *mem, const double soil[TRACOPT_MPC_N_S
 int tracopt_mpc_step(tracopt_mpc_mem *mem, const double x[3], double u_prev,
                      const tracopt_mpc_params *par, double *u, tracopt_mpc_info *info);
 
-/* Forget the plan: the next step linearises at x held and u_prev (the soil stays). */
+/* Forget the plan: the next step linearises at x held and u_prev, and its interior
+ * point starts cold (the soil stays). */
 void tracopt_mpc_reset(tracopt_mpc_mem *mem);
 
 /* Linearise the next step at w[TRACOPT_MPC_NW] (once), instead of the plan. */
