@@ -274,6 +274,26 @@ def test_whole_plan_with_active_bound_rows_equals_osqp(controller):
     assert active["slack"] > 0 and active["torque at 0"] > 0, active
 
 
+def test_warm_start_solves_the_same_qps_in_fewer_iterations(controller):
+    # the interior point started from the last solved QP's slacks and multipliers (the
+    # default) and from the cold start: along the closed loop's linearisation points,
+    # at tol 1e-9, both give OSQP's first torque (1e-10, polished: an independent
+    # solver) to 1e-6 N m, and the warm start needs fewer iterations in all
+    warm, cold = CController(TABLE, tol=1e-9), CController(TABLE, tol=1e-9, warm_start=False)
+    iterations = {"warm": 0, "cold": 0}
+    for x, u_prev, w_bar in _points():
+        ref = RTI(TABLE, osqp_options=TIGHT).step(x, u_prev, 0.1, 3.0, LUNAR, BOUND,
+                                                    guess=w_bar)
+        for name, c in (("warm", warm), ("cold", cold)):
+            got = c.step(x, u_prev, 0.1, 3.0, LUNAR, BOUND, guess=w_bar)
+            assert got.success, (name, got.status)
+            assert abs(got.torque - ref.torque) <= 1e-6, (name, got.torque, ref.torque)
+            iterations[name] += got.iterations
+    assert iterations["warm"] < iterations["cold"], iterations
+    with pytest.raises(InputError, match="warm_start must be True or False, got 1"):
+        CController(TABLE, warm_start=1)
+
+
 def test_iteration_cap_returns_its_status_and_the_fallback(controller):
     c = CController(TABLE, max_iter=1)
     res = c.step(STATE, 3.0, 0.1, 3.0, LUNAR, BOUND)

@@ -20,9 +20,13 @@
 #define SLACK0 0.5
 #define FRACTION 0.9995
 /* the warm start (tracopt_dqp_settings.warm): the slacks and multipliers of the last
- * solved QP, each at least WARM_MIN; 2-3 iterations a step instead of 5 in the three
- * closed loops (table and quadrature forces) */
+ * solved QP, each at least WARM_MIN; 2 iterations a step (a few 3-6) instead of 5 in the
+ * three closed loops (table and quadrature forces) */
 #define WARM_MIN 0.01
+/* a warm-started solve not converged after WARM_ITER iterations restarts cold (the
+ * iterations count on, against max_iter): 4 + 14 iterations at worst after the soil
+ * switch of mpc-soil-change, against 14 cold and 29 warm without the restart */
+#define WARM_ITER 4
 
 enum { STATE = 0, TORQUE = 1, SLACK = 2 };
 enum { DENSE = 0, SHORT = 1, BOUND = 2 };
@@ -682,14 +686,14 @@ static void update_rows(tracopt_dqp *q, int step, double alpha, double *lr) {
   }
 }
 
-int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
-  int it, i, j, k, g;
-  const int nr = q->nr, ng = q->ng, s0 = q->s0, b0 = q->b0, l0 = q->l0, l1 = q->l1;
-  const double inv_n = q->n_sides > 0 ? 1.0 / q->n_sides : 0;
-  double lr[2 * NI];
+/* the starting point: z = 0 and the rows' slacks and multipliers, cold or warm (the
+ * last solution's, each at least WARM_MIN); then the rows' residuals (update_rows) */
+static void start(tracopt_dqp *q, int warm, double *lr) {
+  int i;
+  const int nr = q->nr;
   memset(q->zu, 0, sizeof q->zu);
   memset(q->ze, 0, sizeof q->ze);
-  if (set->warm && q->warm) {  /* the last solution's slacks and multipliers, >= WARM_MIN */
+  if (warm) {
     for (i = 0; i < nr; ++i) {
       q->cy[i] = 0;
       q->su[i] = q->hu[i] > 0 ? (q->su[i] > WARM_MIN ? q->su[i] : WARM_MIN) : SLACK0;
@@ -708,12 +712,20 @@ int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
   }
   /* the lower sides are in [l0, l1) (outside: masked, their slacks and multipliers
    * stay at SLACK0, 0 and their residuals and steps are not used) */
+  update_rows(q, 0, 0.0, lr);
+}
+
+int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
+  int it, i, j, k, g, warm = set->warm && q->warm;
+  const int nr = q->nr, ng = q->ng, s0 = q->s0, b0 = q->b0, l0 = q->l0, l1 = q->l1;
+  const double inv_n = q->n_sides > 0 ? 1.0 / q->n_sides : 0;
+  double lr[2 * NI];
+  start(q, warm, lr);
   q->status = TRACOPT_DQP_MAX_ITER;
   q->iter = 0;
   for (it = 0;; ++it) {
     double mu = 0, rd = 0, rp = 0, alpha, mu_aff, sigma;
     /* residuals (the rows': update_rows) */
-    if (it == 0) update_rows(q, 0, 0.0, lr);
     rp = max_of(q->wr2, nr);
     mu = sum_of(q->psi, nr);
     mu *= inv_n;
@@ -739,11 +751,30 @@ int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
     q->res_p = rp;
     q->mu = mu;
     q->iter = it;
-    if (!(rd == rd) || !(rp == rp) || !(mu == mu)) { q->status = TRACOPT_DQP_NUMERICAL; break; }
-    if (rd <= set->tol && rp <= set->tol && mu <= set->tol) { q->status = TRACOPT_DQP_SOLVED; break; }
+    if (rd == rd && rp == rp && mu == mu && rd <= set->tol && rp <= set->tol && mu <= set->tol) {
+      q->status = TRACOPT_DQP_SOLVED;
+      break;
+    }
     if (it >= set->max_iter) break;
+    if (warm && (it >= WARM_ITER || !(rd == rd) || !(rp == rp) || !(mu == mu))) {
+      /* the warm start does not converge: the cold start, the iterations count on */
+      warm = 0;
+      start(q, 0, lr);
+      --it;
+      continue;
+    }
+    if (!(rd == rd) || !(rp == rp) || !(mu == mu)) { q->status = TRACOPT_DQP_NUMERICAL; break; }
     newton_matrix(q);
-    if (cholesky(q->L, q->Ldiag_inv)) { q->status = TRACOPT_DQP_NUMERICAL; break; }
+    if (cholesky(q->L, q->Ldiag_inv)) {
+      if (warm) {
+        warm = 0;
+        start(q, 0, lr);
+        --it;
+        continue;
+      }
+      q->status = TRACOPT_DQP_NUMERICAL;
+      break;
+    }
     /* predictor (affine scaling) */
     alpha = direction(q, 1.0, 0, 0.0);
     for (i = 0; i < nr; ++i)
