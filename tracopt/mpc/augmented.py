@@ -158,6 +158,16 @@ class EstimatorSettings:
         s = 0.1), and a prior on such a soil then makes the EKF diverge.
     quadrature : QuadratureOptions
         Quadrature of the model (the OCP's prediction quadrature by default).
+    change_threshold : float
+        The MHE's test for a change of the soil (:mod:`tracopt.mpc.mhe`, "Soil
+        changes"): when the normalised innovation squared of a new measurement (3
+        degrees of freedom) exceeds it, the window restarts at the sample before it
+        with the parameters' prior covariance. Default 100 (the chi-square
+        probability of 3 degrees of freedom beyond it is 1e-20; without a change the
+        largest seen in the scenarios of issue 15 was 36, docs/mpc.md); ``inf``
+        turns the test off. Not used by the EKF, whose random walk follows a change.
+        Not in the repr: it does not change the model (nor the generated code,
+        whose name is the repr's hash).
 
     Examples
     --------
@@ -184,6 +194,7 @@ class EstimatorSettings:
     dt: float = 0.1
     substeps: int = 2
     quadrature: QuadratureOptions = PREDICTION_QUADRATURE
+    change_threshold: float = field(default=100.0, repr=False)
 
     def __post_init__(self):
         names = self.parameters
@@ -229,6 +240,10 @@ class EstimatorSettings:
             if isinstance(x, bool) or not isinstance(x, int) or x < lo:
                 raise InputError(f"estimator {key} must be an integer >= {lo}, got {x!r}")
         val.nonnegative("uncertainty_factor", self.uncertainty_factor)
+        ct = self.change_threshold
+        if isinstance(ct, bool) or not isinstance(ct, (int, float)) or not ct > 0.0:
+            raise InputError(f"estimator change_threshold must be a number > 0 (inf: no "
+                             f"test), got {ct!r}")
         val.positive("dt", self.dt, " s")
         if not isinstance(self.dynamics, WheelDynamics):
             raise InputError("estimator dynamics must be a tracopt.mpc.WheelDynamics, got "  # noqa: TRY004

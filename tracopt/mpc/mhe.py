@@ -54,6 +54,7 @@ References
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -122,6 +123,8 @@ class MovingHorizonEstimator:
         self._prior = None      # (z_bar, P) of the window's first node
         self._lin = None        # (F, A_x, A_theta) of the first interval at the last step
         self._last = None
+        self.changes = []       # sample indices at which the window restarted (soil change)
+        self._samples = 0
 
     @property
     def arrival_cost(self) -> tuple:
@@ -163,6 +166,7 @@ class MovingHorizonEstimator:
         y = np.asarray(y, float).ravel()
         if y.size != NX or not np.all(np.isfinite(y)):
             raise InputError(f"a measurement must be {NX} finite numbers {STATES}, got {y!r}")
+        self._samples += 1
         if self._x is None:
             prior_std = np.concatenate([np.hypot(st.initial_state_std, st.measurement_std(y)),
                                         np.asarray(st.prior_std)])
@@ -173,6 +177,8 @@ class MovingHorizonEstimator:
             if torque is None or external_force is None:
                 raise InputError("update needs the torque and the external force of the "
                                  "interval that ended at this measurement")
+            if self._changed(y, float(torque), float(external_force)):
+                self._restart()
             self._y.append(y)
             self._s.append(st.measurement_std(y))
             self._u.append(float(torque))
@@ -260,6 +266,56 @@ class MovingHorizonEstimator:
                              check_finite=False)
         cov = cols_inv[idx] * scale[idx][:, None]
         return X_new, theta_new, qp, 0.5 * (cov + cov.T), lin
+
+    def innovation(self, y, torque: float, external_force: float) -> float:
+        """Normalised innovation squared of a new measurement against the last estimate.
+
+        nu = y - F(x_hat, u, F_ext; theta_hat), S = A P A' + diag(sigma_w^2) + R(y),
+        A = [A_x A_theta] at the last estimate (x_hat, theta_hat) with its covariance
+        P: nu' S^-1 nu, chi-square with 3 degrees of freedom where the model and the
+        estimate are right (module notes, "Soil changes"). NaN before the first
+        estimate or where the model is not finite.
+        """
+        prev = self._last
+        if prev is None:
+            return math.nan
+        out = self._interval(prev.state, prev.theta, torque, external_force, self._soil_vector)
+        xf, ax, at = (np.asarray(o, float) for o in out)
+        A = np.hstack([ax, at])
+        S = (A @ prev.covariance @ A.T + np.diag(self._sigma_w ** 2)
+             + np.diag(self.settings.measurement_std(y) ** 2))
+        nu = np.asarray(y, float) - xf.ravel()
+        if not (np.all(np.isfinite(nu)) and np.all(np.isfinite(S))):
+            return math.nan
+        return float(nu @ np.linalg.solve(S, nu))
+
+    def _changed(self, y, torque: float, external_force: float) -> bool:
+        """Whether the new measurement says the soil changed (module notes)."""
+        if not math.isfinite(self.settings.change_threshold) or len(self._y) < 2:
+            return False
+        return self.innovation(y, torque, external_force) > self.settings.change_threshold
+
+    def _restart(self):
+        """Restart the window at its newest sample, the parameters with their prior's spread.
+
+        The data before the change belong to another soil: a window that keeps them
+        fits one compromise soil to both (module notes). The arrival cost of the new
+        first node (the newest sample) is the last estimate of its state with that
+        estimate's covariance, and of theta the estimate with the prior covariance.
+        """
+        st, prev = self.settings, self._last
+        nth = self._n_theta
+        P = np.zeros((NX + nth, NX + nth))
+        P[:NX, :NX] = prev.covariance[:NX, :NX]
+        P[NX:, NX:] = np.diag(np.asarray(st.prior_std, float) ** 2)
+        theta = np.clip(prev.theta, self._lo, self._hi)
+        self._prior = _prior(np.concatenate([prev.state, theta]), P)
+        self._y, self._s = self._y[-1:], self._s[-1:]
+        self._u, self._f = [], []
+        self._x = prev.state[None, :].copy()
+        self._theta = theta
+        self._lin = None
+        self.changes.append(self._samples - 1)
 
     def _slide(self):
         """Drop the oldest sample; its data go into the arrival cost (EKF update)."""
