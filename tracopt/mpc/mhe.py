@@ -33,6 +33,23 @@ the prior's (:func:`~tracopt.mpc.augmented.cap_parameter_covariance`: no windup 
 the data do not excite). The random walk is what lets the estimate follow an
 unannounced soil change.
 
+Soil changes. theta is constant over the window, so a window that holds samples of
+two soils fits one soil to both: after an abrupt change its least squares has its
+minimum at neither, often beyond both (firm lunar variant -> lunar soil, docs/mpc.md:
+phi 24 deg and K at its 4 mm bound against 35 deg and 17.8 mm, until the window holds
+only the new soil's samples, N samples later). Before each update the new measurement
+is tested against the last estimate: the normalised innovation squared
+nu' S^-1 nu (:meth:`MovingHorizonEstimator.innovation`; nu = y - F(x_hat; theta_hat),
+S = A P A' + diag(sigma_w^2) + R, 3 degrees of freedom where model and estimate are
+right) above ``change_threshold`` (default 100) restarts the window at the sample
+before the new one: the older samples are dropped, and the arrival cost of the new
+first node is the last estimate with its covariance, the parameter block grown by the
+random walk over the window's span, N q_theta (what the random walk allows over the
+data dropped), capped at the prior's. (The prior's own spread, 5 deg, was tried and
+not kept: by the margin rule it drops the bound below the sinkage at which the wheel
+pulls on dry sand, and the wheel stopped.) The EKF needs no test: its random walk
+follows a change sample by sample.
+
 Covariance of the estimate: the (x_t, theta) block of the inverse Gauss–Newton matrix
 (J'J)^-1 of the last step.
 
@@ -296,18 +313,18 @@ class MovingHorizonEstimator:
         return self.innovation(y, torque, external_force) > self.settings.change_threshold
 
     def _restart(self):
-        """Restart the window at its newest sample, the parameters with their prior's spread.
+        """Restart the window at its newest sample (module notes, "Soil changes").
 
         The data before the change belong to another soil: a window that keeps them
-        fits one compromise soil to both (module notes). The arrival cost of the new
-        first node (the newest sample) is the last estimate of its state with that
-        estimate's covariance, and of theta the estimate with the prior covariance.
+        fits one compromise soil to both. The arrival cost of the new first node (the
+        newest sample) is the last estimate of (x, theta) with its covariance, the
+        parameter block grown by the random walk over the window's span
+        (N q_theta) and capped at the prior's.
         """
         st, prev = self.settings, self._last
-        nth = self._n_theta
-        P = np.zeros((NX + nth, NX + nth))
-        P[:NX, :NX] = prev.covariance[:NX, :NX]
-        P[NX:, NX:] = np.diag(np.asarray(st.prior_std, float) ** 2)
+        P = prev.covariance.copy()
+        P[NX:, NX:] += np.diag(st.horizon * self._q[NX:])
+        P = cap_parameter_covariance(P, st.prior_std)
         theta = np.clip(prev.theta, self._lo, self._hi)
         self._prior = _prior(np.concatenate([prev.state, theta]), P)
         self._y, self._s = self._y[-1:], self._s[-1:]
