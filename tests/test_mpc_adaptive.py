@@ -80,17 +80,23 @@ def test_soil_change_short_closed_loop():
         assert run.estimation.failures == 0
 
 
-def test_soil_weakens_short_closed_loop():
+@pytest.mark.parametrize("name", ["adaptive-ekf", "adaptive-mhe"])
+def test_soil_weakens_short_closed_loop(name):
     # firm lunar soil (no limit) -> lunar soil at 4 s, unannounced; 3 s after the change:
-    # the EKF-adaptive MPC is not stuck, keeps within the true limit (0.5651, by
+    # the adaptive MPC is not stuck, keeps within the true limit (0.5651, by
     # tractive_limit), and its estimate is within 2 deg / 20 % of the plant's soil
     # (phi 35 deg, K 17.8 mm) within 3 s of the change (issue 15, target 2). Its NMPC
     # predicts with 4 RK4 steps and the smoothed max(s, 0) (the problem file): on the
-    # firm soil the former prediction failed IPOPT at most steps (docs/mpc.md)
-    p = _short(WEAKENS, 7.0, ["adaptive-ekf"])
+    # firm soil the former prediction failed IPOPT at most steps (docs/mpc.md). The
+    # MHE restarts its window at the change (before that, its window fitted one soil
+    # to both and the wheel stopped at 5.6 s)
+    p = _short(WEAKENS, 7.0, [name])
     assert p.settings.substeps == 4 and p.settings.slip_smoothing == 0.01
-    (run,) = [simulate(c, p.scenario) for c in build_controllers(p)]
+    (c,) = build_controllers(p)
+    run = simulate(c, p.scenario)
     _check(run)
+    if name == "adaptive-mhe":
+        assert [k for k in c.estimator.changes if k > 5] == [41]  # the sample at 4.1 s
     assert run.failures <= 3, run.statuses  # 59 of 70 before the option
     assert run.true_limit[:39].tolist() == [0.995] * 39          # firm: no limit
     assert run.true_limit[45] == pytest.approx(0.5651, abs=1e-4)  # lunar soil
@@ -210,7 +216,7 @@ ADAPTIVE_KEYS = KEYS | {"estimate_error", "estimator_time_ms"}
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("path", [WRONG, CHANGE])
+@pytest.mark.parametrize("path", [WRONG, CHANGE, WEAKENS])
 def test_full_scenarios_json(path, tmp_path):
     c = _run_json(path, tmp_path)
     assert set(c) == {"oracle", "nmpc", "adaptive-mhe", "adaptive-ekf", "pi", "baseline"}
