@@ -296,9 +296,10 @@ class MovingHorizonEstimator:
         prev = self._last
         if prev is None:
             return math.nan
-        out = self._interval(prev.state, prev.theta, torque, external_force, self._soil_vector)
-        xf, ax, at = (np.asarray(o, float) for o in out)
-        A = np.hstack([ax, at])
+        # the one-interval window: its preallocated buffers (no conversion per call)
+        xf, ax, at = self._window(1).evaluate(prev.state[None, :], prev.theta, torque,
+                                              external_force)
+        A = np.hstack([ax[0], at[0]])
         S = (A @ prev.covariance @ A.T + np.diag(self._sigma_w ** 2)
              + np.diag(self.settings.measurement_std(y) ** 2))
         nu = np.asarray(y, float) - xf.ravel()
