@@ -100,6 +100,12 @@ class MovingHorizonEstimator:
         Evaluate the model as generated, compiled C (default; cached on disk) or as
         CasADi SX.
 
+    Attributes
+    ----------
+    changes : list of int
+        The samples (0 = the first update after :meth:`reset`) at which the window
+        restarted because the innovation test saw a soil change (module notes).
+
     Examples
     --------
     >>> import tracopt
