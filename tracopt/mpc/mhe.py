@@ -33,6 +33,23 @@ the prior's (:func:`~tracopt.mpc.augmented.cap_parameter_covariance`: no windup 
 the data do not excite). The random walk is what lets the estimate follow an
 unannounced soil change.
 
+Soil changes. theta is constant over the window, so a window that holds samples of
+two soils fits one soil to both: after an abrupt change its least squares has its
+minimum at neither, often beyond both (firm lunar variant -> lunar soil, docs/mpc.md:
+phi 24 deg and K at its 4 mm bound against 35 deg and 17.8 mm, until the window holds
+only the new soil's samples, N samples later). Before each update the new measurement
+is tested against the last estimate: the normalised innovation squared
+nu' S^-1 nu (:meth:`MovingHorizonEstimator.innovation`; nu = y - F(x_hat; theta_hat),
+S = A P A' + diag(sigma_w^2) + R, 3 degrees of freedom where model and estimate are
+right) above ``change_threshold`` (default 100) restarts the window at the sample
+before the new one: the older samples are dropped, and the arrival cost of the new
+first node is the last estimate with its covariance, the parameter block grown by the
+random walk over the window's span, N q_theta (what the random walk allows over the
+data dropped), capped at the prior's. (The prior's own spread, 5 deg, was tried and
+not kept: by the margin rule it drops the bound below the sinkage at which the wheel
+pulls on dry sand, and the wheel stopped.) The EKF needs no test: its random walk
+follows a change sample by sample.
+
 Covariance of the estimate: the (x_t, theta) block of the inverse Gauss–Newton matrix
 (J'J)^-1 of the last step.
 
@@ -54,6 +71,7 @@ References
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -81,6 +99,12 @@ class MovingHorizonEstimator:
     compiled : bool
         Evaluate the model as generated, compiled C (default; cached on disk) or as
         CasADi SX.
+
+    Attributes
+    ----------
+    changes : list of int
+        The samples (0 = the first update after :meth:`reset`) at which the window
+        restarted because the innovation test saw a soil change (module notes).
 
     Examples
     --------
@@ -122,6 +146,8 @@ class MovingHorizonEstimator:
         self._prior = None      # (z_bar, P) of the window's first node
         self._lin = None        # (F, A_x, A_theta) of the first interval at the last step
         self._last = None
+        self.changes = []       # sample indices at which the window restarted (soil change)
+        self._samples = 0
 
     @property
     def arrival_cost(self) -> tuple:
@@ -163,6 +189,7 @@ class MovingHorizonEstimator:
         y = np.asarray(y, float).ravel()
         if y.size != NX or not np.all(np.isfinite(y)):
             raise InputError(f"a measurement must be {NX} finite numbers {STATES}, got {y!r}")
+        self._samples += 1
         if self._x is None:
             prior_std = np.concatenate([np.hypot(st.initial_state_std, st.measurement_std(y)),
                                         np.asarray(st.prior_std)])
@@ -173,6 +200,8 @@ class MovingHorizonEstimator:
             if torque is None or external_force is None:
                 raise InputError("update needs the torque and the external force of the "
                                  "interval that ended at this measurement")
+            if self._changed(y, float(torque), float(external_force)):
+                self._restart()
             self._y.append(y)
             self._s.append(st.measurement_std(y))
             self._u.append(float(torque))
@@ -260,6 +289,57 @@ class MovingHorizonEstimator:
                              check_finite=False)
         cov = cols_inv[idx] * scale[idx][:, None]
         return X_new, theta_new, qp, 0.5 * (cov + cov.T), lin
+
+    def innovation(self, y, torque: float, external_force: float) -> float:
+        """Normalised innovation squared of a new measurement against the last estimate.
+
+        nu = y - F(x_hat, u, F_ext; theta_hat), S = A P A' + diag(sigma_w^2) + R(y),
+        A = [A_x A_theta] at the last estimate (x_hat, theta_hat) with its covariance
+        P: nu' S^-1 nu, chi-square with 3 degrees of freedom where the model and the
+        estimate are right (module notes, "Soil changes"). NaN before the first
+        estimate or where the model is not finite.
+        """
+        prev = self._last
+        if prev is None:
+            return math.nan
+        # the one-interval window: its preallocated buffers (no conversion per call)
+        xf, ax, at = self._window(1).evaluate(prev.state[None, :], prev.theta, torque,
+                                              external_force)
+        A = np.hstack([ax[0], at[0]])
+        S = (A @ prev.covariance @ A.T + np.diag(self._sigma_w ** 2)
+             + np.diag(self.settings.measurement_std(y) ** 2))
+        nu = np.asarray(y, float) - xf.ravel()
+        if not (np.all(np.isfinite(nu)) and np.all(np.isfinite(S))):
+            return math.nan
+        return float(nu @ np.linalg.solve(S, nu))
+
+    def _changed(self, y, torque: float, external_force: float) -> bool:
+        """Whether the new measurement says the soil changed (module notes)."""
+        if not math.isfinite(self.settings.change_threshold) or len(self._y) < 2:
+            return False
+        return self.innovation(y, torque, external_force) > self.settings.change_threshold
+
+    def _restart(self):
+        """Restart the window at its newest sample (module notes, "Soil changes").
+
+        The data before the change belong to another soil: a window that keeps them
+        fits one compromise soil to both. The arrival cost of the new first node (the
+        newest sample) is the last estimate of (x, theta) with its covariance, the
+        parameter block grown by the random walk over the window's span
+        (N q_theta) and capped at the prior's.
+        """
+        st, prev = self.settings, self._last
+        P = prev.covariance.copy()
+        P[NX:, NX:] += np.diag(st.horizon * self._q[NX:])
+        P = cap_parameter_covariance(P, st.prior_std)
+        theta = np.clip(prev.theta, self._lo, self._hi)
+        self._prior = _prior(np.concatenate([prev.state, theta]), P)
+        self._y, self._s = self._y[-1:], self._s[-1:]
+        self._u, self._f = [], []
+        self._x = prev.state[None, :].copy()
+        self._theta = theta
+        self._lin = None
+        self.changes.append(self._samples - 1)
 
     def _slide(self):
         """Drop the oldest sample; its data go into the arrival cost (EKF update)."""
