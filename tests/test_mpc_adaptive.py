@@ -182,6 +182,9 @@ def _table(**changes):
     ({"measurement_noise": {"speed": -0.01}}, ["measurement_noise of speed", "-0.01"]),
     ({"limit_points": {"friction_angle": 3}}, ["limit_points friction_angle", ">= 4"]),
     ({"uncertainty_factor": "big"}, ["uncertainty_factor must be a number"]),
+    ({"change_threshold": -1.0}, ["change_threshold", "> 0", "-1"]),
+    ({"change_threshold": "high"}, ["change_threshold must be a number"]),
+    ({"change_threshold": float("nan")}, ["change_threshold must be finite"]),
 ])
 def test_bad_estimator_settings_are_one_problem_error(estimator, words):
     with pytest.raises(ProblemError) as exc:
@@ -189,6 +192,15 @@ def test_bad_estimator_settings_are_one_problem_error(estimator, words):
                                          "estimator": estimator}), "x.toml")
     for w in words:
         assert w in str(exc.value)
+
+
+@pytest.mark.parametrize("value, expected", [(50, 50.0), (float("inf"), float("inf"))])
+def test_change_threshold_from_the_problem_file(value, expected):
+    p = parse_problem(_table(controller={"controllers": ["adaptive-mhe"],
+                                         "estimator": {"change_threshold": value}}), "x.toml")
+    assert p.estimator.change_threshold == expected
+    default = parse_problem(_table(), "x.toml").estimator
+    assert default.change_threshold == 100.0
 
 
 @pytest.mark.parametrize("scenario, words", [

@@ -161,8 +161,9 @@ class EstimatorSettings:
     change_threshold : float
         The MHE's test for a change of the soil (:mod:`tracopt.mpc.mhe`, "Soil
         changes"): when the normalised innovation squared of a new measurement (3
-        degrees of freedom) exceeds it, the window restarts at the sample before it
-        with the parameters' prior covariance. Default 100 (the chi-square
+        degrees of freedom) exceeds it, the window restarts at the sample before it,
+        its arrival cost the last estimate with the parameters' covariance grown by
+        the random walk over the window's span (capped at the prior). Default 100 (the chi-square
         probability of 3 degrees of freedom beyond it is 1e-20; without a change the
         largest seen in the scenarios of issue 15 was 36, docs/mpc.md); ``inf``
         turns the test off. Not used by the EKF, whose random walk follows a change.

@@ -22,7 +22,8 @@ Sections (all required, each may be empty to take the defaults):
   parameter names), horizon, iterations, bounds ({name = [lower, upper]}, public
   units), prior_std and random_walk ({name = value}, coordinates),
   measurement_noise, process_noise, initial_state_std ({speed, angular_speed,
-  sinkage}), uncertainty_factor, limit_points ({axis = grid points} of the
+  sinkage}), uncertainty_factor, change_threshold (the MHE's test for a soil
+  change; ``inf`` turns it off), limit_points ({axis = grid points} of the
   interpolated limit, :mod:`tracopt.mpc.interpolated_limit`);
 * ``[scenario]`` duration, speed_reference, external_force (a number, or a list of
   [time, force] pairs), soil_change ({time, name} of a built-in soil, or a list of
@@ -38,6 +39,7 @@ Sections (all required, each may be empty to take the defaults):
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -68,7 +70,7 @@ _SCENARIO = ("duration", "speed_reference", "external_force", "soil_change", "in
              "seed")
 _ESTIMATOR = ("parameters", "horizon", "iterations", "bounds", "prior_std", "random_walk",
               "measurement_noise", "process_noise", "initial_state_std", "uncertainty_factor",
-              "limit_points")
+              "change_threshold", "limit_points")
 _SENSORS = ("speed", "angular_speed", "sinkage")
 
 
@@ -260,6 +262,10 @@ def _estimator(err, sec, settings, soil) -> tuple:
     if "uncertainty_factor" in sec:
         kw["uncertainty_factor"] = err.number(sec["uncertainty_factor"],
                                               f"{where} uncertainty_factor")
+    if "change_threshold" in sec:  # inf (TOML's infinity) turns the test off
+        ct = sec["change_threshold"]
+        kw["change_threshold"] = (math.inf if isinstance(ct, float) and ct == math.inf
+                                  else err.number(ct, f"{where} change_threshold"))
     est_defaults = EstimatorSettings.__dataclass_fields__
     for key in ("measurement_noise", "process_noise", "initial_state_std"):
         if key in sec:
