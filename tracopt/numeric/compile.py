@@ -233,8 +233,6 @@ def compiled(function: ca.Function, *, verbose: bool = False,
     Examples
     --------
     >>> import casadi as ca
-
-from ..common.errors import OutputError
     >>> x = ca.SX.sym("x")
     >>> f = compiled(ca.Function("tracopt_example_square", [x], [x * x]))
     >>> float(f(3.0))
