@@ -1,6 +1,7 @@
 """Sweeps on all cores and on Dask: points/s of a limit surface, measured in one run.
 
-    python benchmarks/bench_scale.py [--n 40] [--repeat 3] [--no-dask] [--baseline DIR]
+    python benchmarks/bench_scale.py [--n 40] [--repeat 3] [--no-dask] [--dask-defaults]
+                                     [--baseline DIR]
 
 The n x n x n surface of benchmarks/bench_surface.py (dry sand, b = 0.1 m, slips [0, 1];
 r in [0.05, 1] m, phi in [20, 45] deg, K in [0.005, 0.05] m), solved in this process,
@@ -12,7 +13,12 @@ alternating, ``--repeat`` times:
   wall-clock points/s: the baseline of the speed-ups;
 * ``2 local workers``: ``workers=2`` (the pool started and warmed before the timing);
 * ``2-worker LocalCluster``: ``scheduler=`` a ``dask.distributed.LocalCluster`` of two
-  worker processes (started and warmed before the timing).
+  worker processes, :func:`tracopt.parallel.cluster.local_cluster` (Dask's settings for
+  sweeps, ``SWEEP_SETTINGS``; started and warmed before the timing);
+* ``LocalCluster, Dask defaults`` (with ``--dask-defaults``): the same with Dask's
+  default settings, in a second cluster started after the first one is closed (an idle
+  cluster's timers would load the machine); its serial reference is timed again next to
+  it (``serial (defaults phase)``).
 
 * ``baseline`` (with ``--baseline DIR``, e.g. a worktree of the previous version): the
   serial neighbour-start surface computed by the tracopt of ``DIR`` (put first on
@@ -81,6 +87,27 @@ def same(a, b) -> bool:
             and np.array_equal(a.status, b.status))
 
 
+def start_cluster(soil, sweep: bool):
+    """(client, cluster) of 2 worker processes, with Dask's settings for sweeps or its
+    defaults, started and warmed."""
+    from dask.distributed import Client, LocalCluster
+
+    from tracopt.parallel.cluster import local_cluster
+
+    t = time.perf_counter()
+    if sweep:
+        cluster = local_cluster(2)
+    else:
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+    client = Client(cluster)
+    tracopt.limit_surface(soil, [0.1, 0.2], [30.0], np.linspace(0.01, 0.02, 4),
+                          scheduler=client, progress=False, chunk=4)
+    print(f"LocalCluster of 2 workers ({'settings for sweeps' if sweep else 'Dask defaults'}) "
+          f"started and warmed in {time.perf_counter() - t:.2f} s")
+    return client, cluster
+
+
 def timed(label, rec, fn):
     load0 = os.getloadavg()[0]
     t, c = time.perf_counter(), time.process_time()
@@ -97,6 +124,8 @@ def main():
     ap.add_argument("--n", type=int, default=40)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--no-dask", action="store_true")
+    ap.add_argument("--dask-defaults", action="store_true",
+                    help="also time a LocalCluster with Dask's default settings")
     ap.add_argument("--baseline", metavar="DIR",
                     help="also time the serial surface of the tracopt in DIR (a checkout)")
     args = ap.parse_args()
@@ -111,15 +140,7 @@ def main():
     print(f"local pool of 2 workers started and warmed in {time.perf_counter() - t:.2f} s")
     client = cluster = None
     if not args.no_dask:
-        from dask.distributed import Client, LocalCluster
-
-        t = time.perf_counter()
-        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
-        client = Client(cluster)
-        tracopt.limit_surface(soil, [0.1, 0.2], [30.0], np.linspace(0.01, 0.02, 4),
-                              scheduler=client, progress=False, chunk=4)
-        print(f"LocalCluster of 2 workers started and warmed in {time.perf_counter() - t:.2f} s")
+        client, cluster = start_cluster(soil, sweep=True)
     rec = {}
     kw = {"progress": False}
     try:
@@ -162,6 +183,23 @@ def main():
                       f"{base / r['wall']:.2f}x serial), CPU here {1e6 * r['cpu'] / N:6.1f} "
                       f"us/point, chunk CPU {r['chunk_cpu']:6.2f} s, load "
                       f"{r['load'][0]:.2f}->{r['load'][1]:.2f}", flush=True)
+        if client is not None and args.dask_defaults:
+            client.close()
+            cluster.close()
+            client, cluster = start_cluster(soil, sweep=False)
+            for _ in range(args.repeat):
+                serial = timed("serial (defaults phase)", rec, lambda: tracopt.limit_surface(
+                    soil, *grid, workers=1, **kw))
+                dask = timed("LocalCluster, Dask defaults", rec, lambda: tracopt.limit_surface(
+                    soil, *grid, scheduler=client, **kw))
+                base = rec["serial (defaults phase)"][-1]["wall"]
+                for label in ("serial (defaults phase)", "LocalCluster, Dask defaults"):
+                    r = rec[label][-1]
+                    print(f"  {label:28s} wall {r['wall']:6.2f} s ({base / r['wall']:.2f}x "
+                          f"serial), chunk CPU {r['chunk_cpu']:6.2f} s, load "
+                          f"{r['load'][0]:.2f}->{r['load'][1]:.2f}, bitwise equal to serial "
+                          f"{same(serial, dask) if label != 'serial (defaults phase)' else '-'}",
+                          flush=True)
     finally:
         if client is not None:
             client.close()
@@ -172,7 +210,8 @@ def main():
     print(f"\nmedians over {args.repeat} runs, {n}^3 = {N} points, load average "
           f"{min(loads):.2f}-{max(loads):.2f} on {os.cpu_count()} cores:")
     for label, m in med.items():
-        print(f"  {label:22s} {N / m['wall']:7.0f} points/s ({med['serial']['wall'] / m['wall']:.2f}x "
+        ref = med["serial (defaults phase)" if "defaults" in label else "serial"]["wall"]
+        print(f"  {label:28s} {N / m['wall']:7.0f} points/s ({ref / m['wall']:.2f}x "
               f"serial), chunk CPU {1e6 * m['chunk_cpu'] / N:6.1f} us/point")
     print(f"  per-point CPU, one core: scan start {1e6 * med['scan']['cpu'] / N:.1f} us, "
           f"neighbour start {1e6 * med['serial']['cpu'] / N:.1f} us "
@@ -181,9 +220,15 @@ def main():
         print(f"  per-point CPU, one core: baseline {1e6 * med['baseline']['cpu'] / N:.1f} us, "
               f"this version {1e6 * med['serial']['cpu'] / N:.1f} us (ratio "
               f"{med['serial']['cpu'] / med['baseline']['cpu']:.3f})")
-    for label in ("2 local workers", "2-worker LocalCluster"):
+    if "LocalCluster, Dask defaults" in med:
+        print(f"  LocalCluster, Dask defaults: "
+              f"{med['serial (defaults phase)']['wall'] / med['LocalCluster, Dask defaults']['wall']:.2f}x "
+              f"its serial run (Dask's settings for sweeps: "
+              f"{med['serial']['wall'] / med['2-worker LocalCluster']['wall']:.2f}x)")
+    for label in ("2 local workers", "2-worker LocalCluster", "LocalCluster, Dask defaults"):
         if label in med:
-            est = med["serial"]["chunk_cpu"] / (med[label]["chunk_cpu"] / 2)
+            ref = "serial (defaults phase)" if "defaults" in label else "serial"
+            est = med[ref]["chunk_cpu"] / (med[label]["chunk_cpu"] / 2)
             print(f"  {label}: with two free cores and balanced chunks at most {est:.2f}x "
                   f"(serial chunk CPU / half the parallel chunk CPU)")
 

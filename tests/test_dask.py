@@ -18,6 +18,7 @@ from test_parallel import same_surface, squares
 
 import tracopt
 from tracopt.common.errors import InputError
+from tracopt.parallel.cluster import SWEEP_SETTINGS, local_cluster, sweep_environment
 from tracopt.parallel.failures import SweepError
 from tracopt.parallel.store import ChunkStore, chunk_name
 from tracopt.parallel.sweep import chunk_bounds, run_sweep
@@ -41,10 +42,43 @@ def cluster(**config):
 
 @pytest.fixture(scope="module")
 def client():
-    lc, c = cluster()
+    lc = local_cluster(2)
+    c = distributed.Client(lc)
     yield c
     c.close()
     lc.close()
+
+
+def _settings():
+    import dask
+
+    return {key: dask.config.get(key) for key in SWEEP_SETTINGS}
+
+
+def test_the_local_cluster_runs_every_process_with_the_sweep_settings(client):
+    import dask
+
+    assert SWEEP_SETTINGS["distributed.worker.profile.enabled"] is False
+    on_workers = client.run(_settings)
+    assert len(on_workers) == 2
+    assert all(v == SWEEP_SETTINGS for v in on_workers.values())
+    # set only while the cluster started: this process keeps Dask's defaults
+    assert dask.config.get("distributed.worker.profile.enabled") is True
+
+
+def test_the_sweep_environment_reads_back_as_the_settings():
+    import dask
+
+    env = sweep_environment()
+    assert len(env) == len(SWEEP_SETTINGS)
+    with dask.config.set(dask.config.collect_env(env)):
+        assert _settings() == SWEEP_SETTINGS
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, True, "2"])
+def test_a_bad_number_of_local_workers_is_one_input_error(bad):
+    with pytest.raises(InputError, match=f"n_workers must be an integer >= 1, got {bad!r}"):
+        local_cluster(bad)
 
 
 def test_surface_on_a_local_cluster_equals_serial_bitwise(client, tmp_path):

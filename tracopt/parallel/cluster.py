@@ -34,6 +34,63 @@ EXTRA = "pip install 'tracopt[distributed]'"
 #: Environment variable: seconds to try to reach a scheduler (default 10).
 TIMEOUT_ENV = "TRACOPT_CONNECT_TIMEOUT"
 
+#: Dask settings for the processes of a cluster that runs CPU-bound sweeps
+#: (docs/scaling.md, "Dask settings for sweeps"). Dask's defaults suit interactive work:
+#: every worker samples its task thread's stack every 10 ms (the profiler), and every
+#: process measures its event loop every 20 ms, its system metrics every 0.5 s and (a
+#: nanny) its worker's memory every 0.1 s. On a 2-worker LocalCluster those timers cost
+#: ~0.14 s of CPU a second with nothing to do, and a sweep's CPU besides its chunks fell
+#: from +20-31 % to +9-11 % with these settings (the measurements are in the docs). The
+#: event loop is still checked every second (Dask warns of a stall beyond 3 s), and a
+#: nanny still restarts a worker past its memory limit, within a second.
+SWEEP_SETTINGS = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+
+
+def sweep_environment() -> dict:
+    """:data:`SWEEP_SETTINGS` as environment variables, for ``dask scheduler`` and
+    ``dask worker`` started from a shell.
+
+    Examples
+    --------
+    >>> sweep_environment()["DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED"]
+    'False'
+    """
+    return {"DASK_" + key.upper().replace(".", "__").replace("-", "_"): str(value)
+            for key, value in SWEEP_SETTINGS.items()}
+
+
+def local_cluster(n_workers: int = 2, **kwargs):
+    """A ``distributed.LocalCluster`` of ``n_workers`` worker processes of one thread each,
+    started with :data:`SWEEP_SETTINGS`; its client is ``distributed.Client(cluster)``.
+
+    Parameters
+    ----------
+    n_workers : int
+        Worker processes, >= 1.
+    **kwargs
+        Passed to ``LocalCluster`` (e.g. ``memory_limit=``); ``dashboard_address``
+        defaults to None (no dashboard).
+
+    Returns
+    -------
+    distributed.LocalCluster
+        Close it when done (``cluster.close()``, or use it as a context manager).
+    """
+    distributed = _distributed()
+    import dask
+
+    if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1:
+        raise InputError(f"n_workers must be an integer >= 1, got {n_workers!r}")
+    kwargs.setdefault("dashboard_address", None)
+    with dask.config.set(SWEEP_SETTINGS):  # the nannies pass the config to their workers
+        return distributed.LocalCluster(n_workers=n_workers, threads_per_worker=1,
+                                        processes=True, **kwargs)
+
 
 def connect_timeout(value=None) -> float:
     """``value``, else ``$TRACOPT_CONNECT_TIMEOUT``, else 10 [s]."""
