@@ -108,14 +108,21 @@ def start_cluster(soil, sweep: bool):
     return client, cluster
 
 
-def timed(label, rec, fn):
+def timed(label, rec, fn, client=None):
+    """Run ``fn``, record its wall and CPU times; with a Dask ``client`` also the CPU
+    of every process of the cluster (its workers' and this process's, which holds a
+    LocalCluster's scheduler and nannies)."""
     load0 = os.getloadavg()[0]
+    w0 = client.run(time.process_time) if client is not None else {}
     t, c = time.perf_counter(), time.process_time()
     out = fn()
     wall, cpu = time.perf_counter() - t, time.process_time() - c
+    w1 = client.run(time.process_time) if client is not None else {}
     load1 = os.getloadavg()[0]
+    total = cpu + sum(w1[k] - w0[k] for k in w0 if k in w1) if client is not None else cpu
     rec.setdefault(label, []).append({"wall": wall, "cpu": cpu, "load": (load0, load1),
-                                      "chunk_cpu": out.timings.get("cpu", float("nan"))})
+                                      "chunk_cpu": out.timings.get("cpu", float("nan")),
+                                      "all_cpu": total})
     return out
 
 
@@ -167,7 +174,7 @@ def main():
             runs = [("2 local workers", local)]
             if client is not None:
                 dask = timed("2-worker LocalCluster", rec, lambda: tracopt.limit_surface(
-                    soil, *grid, scheduler=client, **kw))
+                    soil, *grid, scheduler=client, **kw), client)
                 runs.append(("2-worker LocalCluster", dask))
             ok = np.array_equal(scan.status, serial.status)
             both = serial.status == "optimal"
@@ -191,7 +198,7 @@ def main():
                 serial = timed("serial (defaults phase)", rec, lambda: tracopt.limit_surface(
                     soil, *grid, workers=1, **kw))
                 dask = timed("LocalCluster, Dask defaults", rec, lambda: tracopt.limit_surface(
-                    soil, *grid, scheduler=client, **kw))
+                    soil, *grid, scheduler=client, **kw), client)
                 base = rec["serial (defaults phase)"][-1]["wall"]
                 for label in ("serial (defaults phase)", "LocalCluster, Dask defaults"):
                     r = rec[label][-1]
@@ -204,7 +211,8 @@ def main():
         if client is not None:
             client.close()
             cluster.close()
-    med = {k: {f: float(np.median([r[f] for r in v])) for f in ("wall", "cpu", "chunk_cpu")}
+    med = {k: {f: float(np.median([r[f] for r in v])) for f in ("wall", "cpu", "chunk_cpu",
+                                                                 "all_cpu")}
            for k, v in rec.items()}
     loads = [x for v in rec.values() for r in v for x in r["load"]]
     print(f"\nmedians over {args.repeat} runs, {n}^3 = {N} points, load average "
@@ -231,6 +239,11 @@ def main():
             est = med[ref]["chunk_cpu"] / (med[label]["chunk_cpu"] / 2)
             print(f"  {label}: with two free cores and balanced chunks at most {est:.2f}x "
                   f"(serial chunk CPU / half the parallel chunk CPU)")
+            if "Cluster" in label:
+                extra = med[label]["all_cpu"] / med[ref]["cpu"] - 1
+                print(f"    CPU of all the cluster's processes: {med[label]['all_cpu']:.2f} s, "
+                      f"{100 * extra:+.1f} % of the serial run's {med[ref]['cpu']:.2f} s "
+                      f"(at most {2 / (1 + extra):.2f}x on two free cores)")
 
 
 if __name__ == "__main__":
