@@ -166,7 +166,8 @@ class EstimatorSettings:
         the random walk over the window's span (capped at the prior). Default 100 (the chi-square
         probability of 3 degrees of freedom beyond it is 1e-20; without a change the
         largest seen in the scenarios of issue 15 was 36, docs/mpc.md); ``inf``
-        turns the test off. Not used by the EKF, whose random walk follows a change.
+        turns the test off. Not used by the EKF (its random walk follows a change;
+        a covariance reset at a detected change was tried and not kept, docs/mpc.md).
         Not in the repr: it does not change the model (nor the generated code,
         whose name is the repr's hash).
 

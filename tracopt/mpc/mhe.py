@@ -47,8 +47,9 @@ first node is the last estimate with its covariance, the parameter block grown b
 random walk over the window's span, N q_theta (what the random walk allows over the
 data dropped), capped at the prior's. (The prior's own spread, 5 deg, was tried and
 not kept: by the margin rule it drops the bound below the sinkage at which the wheel
-pulls on dry sand, and the wheel stopped.) The EKF needs no test: its random walk
-follows a change sample by sample.
+pulls on dry sand, and the wheel stopped.) The EKF has no such test: its random walk
+follows a change sample by sample (overshooting an abrupt one; a covariance reset at a
+detected change was tried and not kept, docs/mpc.md).
 
 Covariance of the estimate: the (x_t, theta) block of the inverse Gauss–Newton matrix
 (J'J)^-1 of the last step.
