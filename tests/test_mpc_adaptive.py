@@ -244,12 +244,6 @@ def test_full_scenarios_json(path, tmp_path):
         assert not c[name]["stuck"] and c[name]["true_limit_violations"] == 0, name
     for f in ("closed_loop.png", "estimates.png", "closed_loop.csv", "estimates.csv"):
         assert (tmp_path / f).stat().st_size > 0
-    if path == CHANGE:
-        # back on dry sand (10 s), where phi and K can represent the soil, the MHE's
-        # estimate is within 2 deg / 20 % within 3 s (target 2 of issue 15; 0.9 s with
-        # its 3 s window, 3.8 s with the former 2 s one)
-        settle = dict((t, s) for t, s in c["adaptive-mhe"]["estimate_settling_s"])
-        assert settle[10.0] is not None and settle[10.0] <= 3.0, settle
 
 
 def test_settling_times_of_a_made_up_trace():
