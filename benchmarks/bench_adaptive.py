@@ -67,9 +67,10 @@ def main():
     rng = np.random.default_rng(sc.seed)
     Y = [sc.measure(X[k], rng) for k in range(run.torque.size)]  # the loop's sensors
     nominal = sc.soil
-    variants = {f"mhe N={n}": (MovingHorizonEstimator, replace(p.estimator, horizon=n), n)
+    mhe = p.estimator_for("mhe")  # the problem's [controller.estimator.mhe], if any
+    variants = {f"mhe N={n}": (MovingHorizonEstimator, replace(mhe, horizon=n), n)
                 for n in (10, 20, 30)}
-    variants["ekf"] = (ExtendedKalmanFilter, p.estimator, 1)
+    variants["ekf"] = (ExtendedKalmanFilter, p.estimator_for("ekf"), 1)
     results = {}
     for name, (cls, est_settings, skip) in variants.items():
         est = cls(est_settings, nominal)

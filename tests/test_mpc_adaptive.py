@@ -185,6 +185,13 @@ def _table(**changes):
     ({"change_threshold": -1.0}, ["change_threshold", "> 0", "-1"]),
     ({"change_threshold": "high"}, ["change_threshold must be a number"]),
     ({"change_threshold": float("nan")}, ["change_threshold must be finite"]),
+    ({"mhe": 3}, ["[controller.estimator.mhe] must be a table"]),
+    ({"ekf": {"parameters": ["friction_angle"]}}, ["unknown key 'parameters'",
+                                                   "[controller.estimator.ekf]"]),
+    ({"mhe": {"bounds": {"friction_angle": [20, 40]}}}, ["unknown key 'bounds'"]),
+    ({"mhe": {"horizon": 0}}, ["[controller.estimator.mhe] horizon", "integer >= 1"]),
+    ({"mhe": {"random_walk": {"friction_angle": -0.01}}}, ["random_walk of friction_angle"]),
+    ({"ukf": {}}, ["unknown key 'ukf'", "[controller.estimator]"]),
 ])
 def test_bad_estimator_settings_are_one_problem_error(estimator, words):
     with pytest.raises(ProblemError) as exc:
@@ -201,6 +208,40 @@ def test_change_threshold_from_the_problem_file(value, expected):
     assert p.estimator.change_threshold == expected
     default = parse_problem(_table(), "x.toml").estimator
     assert default.change_threshold == 100.0
+
+
+def test_per_estimator_settings_from_the_problem_file():
+    # [controller.estimator.mhe] overrides the shared keys for the MHE only; the EKF
+    # keeps the shared ones; unset keys are the shared values
+    p = parse_problem(_table(controller={
+        "controllers": ["adaptive-mhe", "adaptive-ekf"],
+        "estimator": {"horizon": 15, "random_walk": {"friction_angle": 0.02},
+                      "mhe": {"random_walk": {"shear_deformation_modulus": 0.03},
+                              "horizon": 12}}}), "x.toml")
+    mhe, ekf = p.estimator_for("mhe"), p.estimator_for("ekf")
+    assert ekf is p.estimator and ekf.random_walk == (0.02, 0.1) and ekf.horizon == 15
+    assert mhe.random_walk == (0.02, 0.03) and mhe.horizon == 12
+    assert mhe.parameters == ekf.parameters and mhe.bounds == ekf.bounds
+    controllers = build_controllers(p)
+    assert [c.estimator.settings for c in controllers] == [mhe, ekf]
+    # the bundled soil-change scenario: the MHE's smaller random walk (docs/mpc.md)
+    change = load_problem(CHANGE)
+    assert change.estimator_for("mhe").random_walk == (0.005236, 0.03)
+    assert change.estimator_for("ekf").random_walk == change.estimator.random_walk
+
+
+def test_json_inputs_name_the_per_estimator_settings(tmp_path):
+    # 0.3 s of the soil-change scenario: the summary's inputs hold what the MHE's
+    # override changes, nothing else
+    text = CHANGE.read_text().replace("duration = 16.0", "duration = 0.3").replace(
+        '"oracle", "nmpc", "adaptive-mhe", "adaptive-ekf", "pi", "baseline"', '"adaptive-mhe"')
+    path = tmp_path / "short.toml"
+    path.write_text(text)
+    out = subprocess.run([sys.executable, "-m", "tracopt", "run", str(path), "--json",
+                          "--out", str(tmp_path / "out")], capture_output=True, text=True,
+                         check=True)
+    est = json.loads(out.stdout)["inputs"]["estimator"]
+    assert est["horizon"] == 30 and est["mhe"] == {"random_walk": [0.005236, 0.03]}
 
 
 @pytest.mark.parametrize("scenario, words", [

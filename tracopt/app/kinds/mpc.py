@@ -25,6 +25,10 @@ Sections (all required, each may be empty to take the defaults):
   sinkage}), uncertainty_factor, change_threshold (the MHE's test for a soil
   change; ``inf`` turns it off), limit_points ({axis = grid points} of the
   interpolated limit, :mod:`tracopt.mpc.interpolated_limit`);
+  ``[controller.estimator.mhe]`` and ``[controller.estimator.ekf]`` (optional): the
+  keys of ``[controller.estimator]`` but parameters, bounds and limit_points (shared:
+  the interpolated limit is one), for that estimator only (tables such as
+  random_walk merged entry by entry with the shared ones);
 * ``[scenario]`` duration, speed_reference, external_force (a number, or a list of
   [time, force] pairs), soil_change ({time, name} of a built-in soil, or a list of
   them), initial_speed, initial_slip, plant_substeps, mismatch ({parameter = value}
@@ -71,6 +75,10 @@ _SCENARIO = ("duration", "speed_reference", "external_force", "soil_change", "in
 _ESTIMATOR = ("parameters", "horizon", "iterations", "bounds", "prior_std", "random_walk",
               "measurement_noise", "process_noise", "initial_state_std", "uncertainty_factor",
               "change_threshold", "limit_points")
+#: Estimators that may override the shared settings ([controller.estimator.NAME]).
+_ESTIMATORS = ("mhe", "ekf")
+#: Keys an override may not hold: the interpolated limit is built once from them.
+_SHARED = ("parameters", "bounds", "limit_points")
 _SENSORS = ("speed", "angular_speed", "sinkage")
 
 
@@ -88,6 +96,11 @@ class MPCProblem(Problem):
     rti_qp_backend: str = "osqp"
     estimator: object = None     # EstimatorSettings
     limit_grids: tuple = ()      # ((axis, grid values), ...) of the interpolated limit
+    estimators: tuple = ()       # ((name, EstimatorSettings), ...): per-estimator overrides
+
+    def estimator_for(self, name: str):
+        """The settings of estimator ``name`` ("mhe", "ekf"): its override or the shared."""
+        return dict(self.estimators).get(name, self.estimator)
 
 
 def parse(err, table, common) -> MPCProblem:
@@ -198,12 +211,19 @@ def parse(err, table, common) -> MPCProblem:
     if round(scenario.duration / settings.dt) < 1:  # no control step at all
         err.fail(f"[scenario] duration must be at least one control period ([controller] "
                  f"dt = {settings.dt:g} s), got {scenario.duration:g} s")
-    estimator, grids = None, ()
+    estimator, grids, estimators = None, (), ()
     if "estimator" in con or any(name in ADAPTIVE for name in names):
-        estimator, grids = _estimator(err, con.get("estimator", {}), settings, soil.soil)
+        estimator, grids, estimators = _estimator(err, con.get("estimator", {}), settings,
+                                                  soil.soil)
     return MPCProblem(**common, wheel=wheel, soil=soil, settings=settings, scenario=scenario,
                       controllers=tuple(dict.fromkeys(names)), baseline_torque=baseline_torque,
-                      pi=pi, rti_qp_backend=backend, estimator=estimator, limit_grids=grids)
+                      pi=pi, rti_qp_backend=backend, estimator=estimator, limit_grids=grids,
+                      estimators=estimators)
+
+
+def _plain(value):
+    """A settings value for JSON: tuples as lists (nested)."""
+    return [_plain(v) for v in value] if isinstance(value, tuple) else value
 
 
 def _sensors(err, value, where: str, defaults: tuple) -> tuple:
@@ -243,14 +263,49 @@ def _per_parameter(err, value, where: str, names: tuple, pair: bool = False):
 
 
 def _estimator(err, sec, settings, soil) -> tuple:
-    """[controller.estimator]: (EstimatorSettings, grids of the interpolated limit)."""
-    from ...mpc.augmented import EstimatorSettings
+    """[controller.estimator]: (EstimatorSettings, grids of the interpolated limit,
+    ((name, EstimatorSettings), ...) of the [controller.estimator.NAME] overrides)."""
     from ...mpc.interpolated_limit import AXES, DEFAULT_POINTS, default_grid
 
     where = "[controller.estimator]"
     if not isinstance(sec, dict):
         err.fail(f"{where} must be a table, got {sec!r}")
-    err.keys(sec, where, _ESTIMATOR)
+    err.keys(sec, where, _ESTIMATOR + _ESTIMATORS)
+    shared = {k: v for k, v in sec.items() if k not in _ESTIMATORS}
+    est = _estimator_settings(err, shared, where, settings)
+    overrides = []
+    for name in _ESTIMATORS:
+        if name not in sec:
+            continue
+        sub, at = sec[name], f"{where[:-1]}.{name}]"
+        if not isinstance(sub, dict):
+            err.fail(f"{at} must be a table, got {sub!r}")
+        err.keys(sub, at, tuple(k for k in _ESTIMATOR if k not in _SHARED))
+        merged = {**shared, **{k: ({**shared[k], **v} if isinstance(v, dict)
+                                   and isinstance(shared.get(k), dict) else v)
+                               for k, v in sub.items()}}  # tables entry by entry
+        overrides.append((name, _estimator_settings(err, merged, at, settings)))
+    points = sec.get("limit_points", {})
+    if not isinstance(points, dict):
+        err.fail(f"{where} limit_points must be a table {{axis = points}}, got {points!r}")
+    axes = tuple(a for a in AXES if a in est.parameters)
+    err.keys(points, f"{where} limit_points", axes)
+    grids = []
+    for a in axes:
+        k = err.integer(points.get(a, DEFAULT_POINTS[a]), f"{where} limit_points {a}", lo=4)
+        lo, hi = est.bounds[est.parameters.index(a)]
+        grids.append((a, tuple(float(x) for x in err.api(where, default_grid, a, lo, hi, k))))
+    for a, b in zip(est.parameters, est.bounds):
+        if not b[0] <= getattr(soil, a) <= b[1]:
+            err.fail(f"{where} bounds of {a} ({b[0]:g}, {b[1]:g}) must contain the [soil] "
+                     f"value {getattr(soil, a):g}")
+    return est, tuple(grids), tuple(overrides)
+
+
+def _estimator_settings(err, sec, where: str, settings):
+    """The EstimatorSettings of an estimator table (shared keys merged in)."""
+    from ...mpc.augmented import EstimatorSettings
+
     kw = {}
     names = sec.get("parameters", ["friction_angle", "shear_deformation_modulus"])
     if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
@@ -273,22 +328,7 @@ def _estimator(err, sec, settings, soil) -> tuple:
     for key in ("bounds", "prior_std", "random_walk"):
         if key in sec:
             kw[key] = _per_parameter(err, sec[key], f"{where} {key}", names, pair=key == "bounds")
-    est = err.api(where, EstimatorSettings, dynamics=settings.dynamics, dt=settings.dt, **kw)
-    points = sec.get("limit_points", {})
-    if not isinstance(points, dict):
-        err.fail(f"{where} limit_points must be a table {{axis = points}}, got {points!r}")
-    axes = tuple(a for a in AXES if a in est.parameters)
-    err.keys(points, f"{where} limit_points", axes)
-    grids = []
-    for a in axes:
-        k = err.integer(points.get(a, DEFAULT_POINTS[a]), f"{where} limit_points {a}", lo=4)
-        lo, hi = est.bounds[est.parameters.index(a)]
-        grids.append((a, tuple(float(x) for x in err.api(where, default_grid, a, lo, hi, k))))
-    for a, b in zip(est.parameters, est.bounds):
-        if not b[0] <= getattr(soil, a) <= b[1]:
-            err.fail(f"{where} bounds of {a} ({b[0]:g}, {b[1]:g}) must contain the [soil] "
-                     f"value {getattr(soil, a):g}")
-    return est, tuple(grids)
+    return err.api(where, EstimatorSettings, dynamics=settings.dynamics, dt=settings.dt, **kw)
 
 
 def work(problem: MPCProblem) -> Work:
@@ -321,7 +361,8 @@ def build_controllers(problem: MPCProblem) -> list:
             from ...mpc.interpolated_limit import interpolated_limit
 
             limit.append(interpolated_limit(st.dynamics.wheel, nominal, problem.limit_grids))
-        return AdaptiveMPC(st, estimator(problem.estimator, nominal), limit[0])
+        return AdaptiveMPC(st, estimator(problem.estimator_for(estimator.name), nominal),
+                           limit[0])
 
     make = {"baseline": lambda: ConstantTorque(st, problem.baseline_torque),
             "pi": lambda: SlipPI(st, problem.pi[0], problem.pi[1], problem.pi[2]),
@@ -368,6 +409,11 @@ def solve(problem: MPCProblem, progress) -> Solved:
                                      "horizon": est.horizon, "iterations": est.iterations,
                                      "bounds": [list(b) for b in est.bounds],
                                      "uncertainty_factor": est.uncertainty_factor}})
+        for name, o in problem.estimators:  # the overrides: what differs from the shared
+            inputs["estimator"][name] = {
+                f.name: _plain(getattr(o, f.name)) for f in dataclasses.fields(o)
+                if f.name not in ("dynamics", "quadrature")
+                and getattr(o, f.name) != getattr(est, f.name)}
     files = []
     if "png" in problem.output.formats:
         fig = closed_loop_figure(runs, problem.title)
