@@ -285,6 +285,13 @@ def test_full_scenarios_json(path, tmp_path):
         assert not c[name]["stuck"] and c[name]["true_limit_violations"] == 0, name
     for f in ("closed_loop.png", "estimates.png", "closed_loop.csv", "estimates.csv"):
         assert (tmp_path / f).stat().st_size > 0
+    if path == CHANGE:
+        # back on dry sand (10 s), which phi and K represent, the MHE's estimate is
+        # within 2 deg / 20 % within 3 s (issue 15, target 2): 1.4 s with the problem's
+        # 3 s window and MHE random walk (1.0-1.4 s with seeds 1-4; 3.8 s before,
+        # docs/mpc.md); after the change to lunar soil it is not (not representable)
+        settle = dict((t, s) for t, s in c["adaptive-mhe"]["estimate_settling_s"])
+        assert settle[10.0] is not None and settle[10.0] <= 3.0, settle
 
 
 def test_settling_times_of_a_made_up_trace():
