@@ -81,6 +81,29 @@ def generate_function(fn: ca.Function, name: str, folder: Path) -> tuple:
     return renamed.sz_arg(), renamed.sz_res(), renamed.sz_iw(), renamed.sz_w()
 
 
+def generate_functions(fns: dict, name: str, folder: Path) -> dict:
+    """Write the functions ``fns`` ({C name: casadi.Function}) as one ``<name>.c`` / ``.h``.
+
+    As :func:`generate_function` (each function renamed to its key, a header with the
+    work sizes ``<key>_SZ_ARG`` ...); returns {key: (sz_arg, sz_res, sz_iw, sz_w)}.
+    """
+    sizes = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        gen = ca.CodeGenerator(f"{name}.c", {"with_header": True, "casadi_int": "int",
+                                             "casadi_real": "double"})
+        for key, fn in fns.items():
+            sym = fn.mx_in() if fn.is_a("MXFunction") else fn.sx_in()
+            renamed = ca.Function(key, sym, fn.call(sym), fn.name_in(), fn.name_out())
+            gen.add(renamed)
+            sizes[key] = (renamed.sz_arg(), renamed.sz_res(), renamed.sz_iw(), renamed.sz_w())
+        gen.generate(f"{tmp}{os.sep}")
+        code = (Path(tmp) / f"{name}.c").read_text()
+        header = (Path(tmp) / f"{name}.h").read_text()
+    (folder / f"{name}.c").write_text(_inline_fmax(_void_unused(code)))
+    (folder / f"{name}.h").write_text(header)
+    return sizes
+
+
 def _soil_units() -> dict:
     """{parameter: unit of its entry of the parameter vector}, from the Soil docstring.
 

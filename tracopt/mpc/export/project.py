@@ -23,7 +23,14 @@ from ..codegen import qp_nonzeros_function, table_function
 from ..dynamics import plant_step_function
 from ..ocp import OCPSettings
 from ..simulate import Scenario
-from .cdata import data_sources, generate_function, scenario_source, soil_documentation
+from . import qpdata
+from .cdata import (
+    data_sources,
+    generate_function,
+    generate_functions,
+    scenario_source,
+    soil_documentation,
+)
 
 #: The C sources shipped with every export (package data, tracopt/mpc/export/csrc).
 SOURCES = Path(__file__).parent / "csrc"
@@ -193,11 +200,15 @@ def _replace(new: Path, out: Path) -> None:
 def _write(folder: Path, settings, soil, scenario, cflags, demo, title) -> None:
     """Generate and copy the project's files into ``folder``."""
     table = settings.prediction_forces == "table"
-    generate_function(qp_nonzeros_function(settings), "tracopt_mpc_qpdata", folder)
     library = list(LIBRARY)
-    if table:
+    if table:  # the QP data: a C driver around generated stages (tracopt.mpc.export.qpdata)
+        sizes = generate_functions(qpdata.stage_functions(settings), qpdata.STAGES, folder)
+        (folder / "tracopt_mpc_qpdata.h").write_text(qpdata.driver_header(settings, sizes))
+        (folder / "tracopt_mpc_qpdata.c").write_text((SOURCES / qpdata.DRIVER).read_text())
         generate_function(table_function(settings), "tracopt_mpc_table", folder)
-        library.append("tracopt_mpc_table.c")
+        library += [f"{qpdata.STAGES}.c", "tracopt_mpc_table.c"]
+    else:
+        generate_function(qp_nonzeros_function(settings), "tracopt_mpc_qpdata", folder)
     header, source = data_sources(settings, soil)
     (folder / "tracopt_mpc_data.h").write_text(header)
     (folder / "tracopt_mpc_data.c").write_text(source)

@@ -1,0 +1,131 @@
+/* The QP data of a step with the tabulated forces (see tracopt_mpc_qpdata.h). C99, no heap,
+ * no static state.
+ *
+ * The same function as tracopt.mpc.codegen.qp_nonzeros_function(settings) of the Python
+ * RTI (table mode), computed in a cheaper order (tracopt.mpc.export.qpdata): per interval
+ * k and RK4 stage i, the forces and their derivatives in the table's node units from the
+ * table (table_eval below: the bicubic Hermite form of tracopt.mpc.forcetable, direct
+ * indexing), then the generated SX stage (rates, Jacobian by the chain rule, sensitivity
+ * product, the node units of the next stage's argument); at the end the generated
+ * assembly of the QP from the interval ends xf and their Jacobians Jx = [A_0 ...],
+ * Ju = [B_0 ...].
+ */
+#include "tracopt_mpc_qpdata.h"
+
+#include <math.h>
+
+#include "tracopt_mpc_data.h"
+
+#define N TRACOPT_QPD_N
+#define NST TRACOPT_QPD_NST
+#define NF TRACOPT_QPD_NF
+#define NA TRACOPT_QPD_NA
+#define NS TRACOPT_QPD_NS
+#define BLOCK (NA * NS)
+#define NK (3 * (3 + 2))  /* entries of one stage's rates k_i = (f, J [S; du]) */
+
+typedef int (*stage_fn)(const double **arg, double **res, int *iw, double *w, int mem);
+
+/* ff = (F_m, dF_m/dX, dF_m/dY for the forces m), at the node units (X, Y) of the table
+ * (X = (theta_f - theta_0) / dtheta, Y = (s - s_0) / ds, clamped to the table by the
+ * generated code). In the cell (i, j) = (min(floor X, NA - 2), min(floor Y, NS - 2)),
+ * with t = X - i, v = Y - j: F = sum over the corners (a, b) of
+ * V h_a(t) h_b(v) + V_theta g_a(t) h_b(v) + V_s h_a(t) g_b(v) + V_theta,s g_a(t) g_b(v),
+ * h_0 = 2t^3 - 3t^2 + 1, h_1 = 3t^2 - 2t^3, g_0 = (t^3 - 2t^2 + t) dtheta,
+ * g_1 = (t^3 - t^2) dtheta (ds in v): tracopt.mpc.forcetable._interpolate. Outside the
+ * table, or a NaN: NaN (as CasADi's checked gather). */
+static void table_eval(const double *tab, double X, double Y, double *ff) {
+  int m, i, j;
+  double fi, fj, t, t2, t3, v, v2, v3;
+  double a0, a1, b0, b1, da0, db0, db1, c0, c1, e0, e1, dc0, de0, de1;
+  if (!(X >= 0 && X <= NA - 1 && Y >= 0 && Y <= NS - 1)) {
+    for (m = 0; m < 3 * NF; ++m) ff[m] = NAN;
+    return;
+  }
+  fi = floor(X);
+  fj = floor(Y);
+  if (fi > NA - 2) fi = NA - 2;
+  if (fj > NS - 2) fj = NS - 2;
+  i = (int)fi;
+  j = (int)fj;
+  t = X - fi;
+  v = Y - fj;
+  t2 = t * t;
+  t3 = t2 * t;
+  v2 = v * v;
+  v3 = v2 * v;
+  a0 = 2 * t3 - 3 * t2 + 1;  /* value at t = 0 */
+  a1 = -2 * t3 + 3 * t2;     /* value at t = 1 */
+  b0 = (t3 - 2 * t2 + t) * TRACOPT_QPD_DTH;
+  b1 = (t3 - t2) * TRACOPT_QPD_DTH;
+  da0 = 6 * t2 - 6 * t;      /* d/dt (da1 = -da0) */
+  db0 = (3 * t2 - 4 * t + 1) * TRACOPT_QPD_DTH;
+  db1 = (3 * t2 - 2 * t) * TRACOPT_QPD_DTH;
+  c0 = 2 * v3 - 3 * v2 + 1;
+  c1 = -2 * v3 + 3 * v2;
+  e0 = (v3 - 2 * v2 + v) * TRACOPT_QPD_DS;
+  e1 = (v3 - v2) * TRACOPT_QPD_DS;
+  dc0 = 6 * v2 - 6 * v;
+  de0 = (3 * v2 - 4 * v + 1) * TRACOPT_QPD_DS;
+  de1 = (3 * v2 - 2 * v) * TRACOPT_QPD_DS;
+  for (m = 0; m < NF; ++m) {
+    /* the cell's corner (0, 0) in the four blocks of force m: value, d/dtheta, d/ds,
+     * d2/dtheta ds (tracopt.mpc.forcetable.TableLayout) */
+    const double *V = tab + (4 * m) * BLOCK + i + NA * j;
+    const double *Vt = V + BLOCK, *Vs = V + 2 * BLOCK, *Vts = V + 3 * BLOCK;
+    /* along t at the slip rows b = 0, 1: the value part (p) and the slope part (q) in v,
+     * and their t-derivatives */
+    const double p0 = a0 * V[0] + a1 * V[1] + b0 * Vt[0] + b1 * Vt[1];
+    const double p1 = a0 * V[NA] + a1 * V[NA + 1] + b0 * Vt[NA] + b1 * Vt[NA + 1];
+    const double q0 = a0 * Vs[0] + a1 * Vs[1] + b0 * Vts[0] + b1 * Vts[1];
+    const double q1 = a0 * Vs[NA] + a1 * Vs[NA + 1] + b0 * Vts[NA] + b1 * Vts[NA + 1];
+    const double dp0 = da0 * (V[0] - V[1]) + db0 * Vt[0] + db1 * Vt[1];
+    const double dp1 = da0 * (V[NA] - V[NA + 1]) + db0 * Vt[NA] + db1 * Vt[NA + 1];
+    const double dq0 = da0 * (Vs[0] - Vs[1]) + db0 * Vts[0] + db1 * Vts[1];
+    const double dq1 = da0 * (Vs[NA] - Vs[NA + 1]) + db0 * Vts[NA] + db1 * Vts[NA + 1];
+    ff[m] = c0 * p0 + c1 * p1 + e0 * q0 + e1 * q1;
+    ff[NF + m] = c0 * dp0 + c1 * dp1 + e0 * dq0 + e1 * dq1;
+    ff[2 * NF + m] = dc0 * (p0 - p1) + de0 * q0 + de1 * q1;
+  }
+}
+
+int tracopt_mpc_qpdata(const double **arg, double **res, int *iw, double *w, int mem) {
+  static const stage_fn stage[NST - 1] = {TRACOPT_QPD_STAGES};
+  const double *wv = arg[0], *p = arg[1], *tab = arg[2];
+  const double *a[TRACOPT_QPD_SZ_ARG];
+  double *r[TRACOPT_QPD_SZ_RES];
+  double *xf = w, *jx = xf + 3 * N, *ju = jx + 9 * N, *K = ju + 3 * N;
+  double *ff = K + NK * NST, *xy = ff + 3 * NF, *xk = xy + 2, *work = xk + 3;
+  double u, fe = p[TRACOPT_QPD_P_FEXT];
+  int k, i;
+  (void)mem;
+  for (k = 0; k < N; ++k) {
+    for (i = 0; i < 3; ++i) xk[i] = wv[tracopt_mpc_x_index[3 * k + i]];
+    u = wv[tracopt_mpc_u_index[k]];
+    a[0] = xk;
+    r[0] = xy;
+    if (TRACOPT_QPD_LOCATE(a, r, iw, work, 0)) return 1;
+    a[1] = K;
+    a[2] = &u;
+    a[3] = &fe;
+    a[4] = ff;
+    for (i = 0; i < NST - 1; ++i) {
+      table_eval(tab, xy[0], xy[1], ff);
+      r[0] = K + NK * i;
+      r[1] = xy;
+      if (stage[i](a, r, iw, work, 0)) return 1;
+    }
+    table_eval(tab, xy[0], xy[1], ff);
+    r[0] = xf + 3 * k;
+    r[1] = jx + 9 * k;
+    r[2] = ju + 3 * k;
+    if (TRACOPT_QPD_LAST(a, r, iw, work, 0)) return 1;
+  }
+  a[0] = wv;
+  a[1] = p;
+  a[2] = xf;
+  a[3] = jx;
+  a[4] = ju;
+  for (i = 0; i < 6; ++i) r[i] = res[i];
+  return TRACOPT_QPD_ASSEMBLE(a, r, iw, work, 0);
+}
