@@ -90,8 +90,8 @@ def stage_functions(settings) -> dict:
                         ca.DM.zeros(NX, 1)))
     rates_jac = ca.Function("rates_jac", [zs, u, fe, fs, ff], [xdot, jac])
     du = ca.DM([[0.0] * NX + [1.0]])
-    fns = {f"{_PREFIX}locate": ca.Function(f"{_PREFIX}locate", [x], [ca.vertcat(*_state_units(dyn, x))],
-                                 ["x"], ["xy"])}
+    fns = {f"{_PREFIX}locate": ca.Function(
+        f"{_PREFIX}locate", [x], [ca.densify(ca.vertcat(*_state_units(dyn, x)))], ["x"], ["xy"])}
     names_in = ["x", "K", "u", "f_ext", "ff"]
     for i, zi in enumerate(args):
         kz, jz = rates_jac(zi[:, 0], u, fe, ff[:nf], ff)
@@ -103,8 +103,9 @@ def stage_functions(settings) -> dict:
         else:
             zf = ca.substitute(zn, block, k)
             outs, names_out = [zf[:, 0], zf[:, 1:1 + NX], zf[:, 1 + NX]], ["xf", "A", "B"]
-        fns[f"{_PREFIX}stage{i}"] = ca.Function(f"{_PREFIX}stage{i}", [x, K, u, fe, ff], ca.cse(outs),
-                                       names_in, names_out)
+        fns[f"{_PREFIX}stage{i}"] = ca.Function(  # dense outputs: the driver's arrays
+            f"{_PREFIX}stage{i}", [x, K, u, fe, ff], [ca.densify(o) for o in ca.cse(outs)],
+            names_in, names_out)
     assemble = qp_assembly_function(settings)
     reference = qp_nonzeros_function(settings)
     for i in range(assemble.n_out()):  # the sparsity of the QP data the step expects
