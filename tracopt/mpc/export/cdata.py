@@ -81,11 +81,25 @@ def generate_function(fn: ca.Function, name: str, folder: Path) -> tuple:
     return renamed.sz_arg(), renamed.sz_res(), renamed.sz_iw(), renamed.sz_w()
 
 
+#: CasADi's reads of an input entry and writes of an output entry, each with a test for
+#: a null pointer (CasADi's "input absent: zeros" and "output not wanted").
+_NULL_READ = re.compile(r"\barg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0")
+_NULL_WRITE = re.compile(r"\bif \(res\[(\d+)\]!=0\) (res\[\1\]\[\d+\]=\w+;)")
+
+
+def _no_null_tests(code: str) -> str:
+    """``code`` without the null-pointer tests of single entries (every pointer given)."""
+    return _NULL_WRITE.sub(r"\2", _NULL_READ.sub(r"arg[\1][\2]", code))
+
+
 def generate_functions(fns: dict, name: str, folder: Path) -> dict:
     """Write the functions ``fns`` ({C name: casadi.Function}) as one ``<name>.c`` / ``.h``.
 
     As :func:`generate_function` (each function renamed to its key, a header with the
-    work sizes ``<key>_SZ_ARG`` ...); returns {key: (sz_arg, sz_res, sz_iw, sz_w)}.
+    work sizes ``<key>_SZ_ARG`` ...), but for a caller that passes every input and every
+    output: the generated code's tests for null input and output pointers are left out
+    (a comment at the top of the file says so). Returns {key: (sz_arg, sz_res, sz_iw,
+    sz_w)}.
     """
     sizes = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -99,7 +113,9 @@ def generate_functions(fns: dict, name: str, folder: Path) -> dict:
         gen.generate(f"{tmp}{os.sep}")
         code = (Path(tmp) / f"{name}.c").read_text()
         header = (Path(tmp) / f"{name}.h").read_text()
-    (folder / f"{name}.c").write_text(_inline_fmax(_void_unused(code)))
+    note = ("/* tracopt: the functions of this file need every input and every output "
+            "pointer (no NULL: CasADi's tests for them are left out). */\n")
+    (folder / f"{name}.c").write_text(note + _no_null_tests(_inline_fmax(_void_unused(code))))
     (folder / f"{name}.h").write_text(header)
     return sizes
 

@@ -262,6 +262,11 @@ static int hessian_rows(tracopt_dqp *q) {
         q->pidx[q->prow[c] + cnt[c]++] = k;
       }
     }
+  for (a = 0; a < NW; ++a)  /* the states whose row of P is their diagonal only */
+    if (q->kind[a] == STATE) {
+      const int only = q->prow[a + 1] - q->prow[a] == 1 && q->pcol[q->prow[a]] == a;
+      q->xdiag[q->pos[a]] = only ? q->pidx[q->prow[a]] : -1;
+    }
   return 0;
 }
 
@@ -279,22 +284,36 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
   /* 1. states: z_X = s + T z_U by forward substitution on the equality rows */
   for (r = 0; r < NB; ++r) {
     double piv = Mx[q->pivot[r]], acc = l[r], inv;
-    double *Tr = q->T[r];
+    double *restrict Tr = q->T[r];
     const int hr = q->hi_x[r];
+    const double *Ts[3];
+    double vs[3];
+    int ns = 0;
     if (!(fabs(piv) > 0)) return TRACOPT_DQP_NUMERICAL;
     for (j = 0; j < hr; ++j) Tr[j] = 0;
+    /* the states' part by three at a time (one pass over Tr; T_p[j] = 0 for j >= hi_x[p]
+     * and hi_x[p] <= hr: zeros from init) */
     for (k = q->rowptr[r]; k < q->rowptr[r + 1]; ++k) {
       const double v = Mx[q->ridx[k]];
       if (q->ridx[k] == q->pivot[r]) continue;
       c = q->rcol[k];
       if (q->kind[c] == STATE) {
-        const int p = q->pos[c], hp = q->hi_x[p];
-        const double *Tp = q->T[p];
+        const int p = q->pos[c];
         acc -= v * q->s[p];
-        for (j = 0; j < hp; ++j) Tr[j] -= v * Tp[j];
+        Ts[ns] = q->T[p];
+        vs[ns++] = v;
+        if (ns == 3) {
+          const double *restrict T0 = Ts[0], *restrict T1 = Ts[1], *restrict T2 = Ts[2];
+          for (j = 0; j < hr; ++j) Tr[j] -= (vs[0] * T0[j] + vs[1] * T1[j]) + vs[2] * T2[j];
+          ns = 0;
+        }
       } else {
         Tr[q->pos[c]] -= v;
       }
+    }
+    for (i = 0; i < ns; ++i) {
+      const double *restrict T0 = Ts[i];
+      for (j = 0; j < hr; ++j) Tr[j] -= vs[i] * T0[j];
     }
     inv = 1.0 / piv;
     q->s[r] = acc * inv;
@@ -311,6 +330,13 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
     double ta;
     if (q->kind[a] == SLACK) continue;
     ta = qv[a];
+    if (q->kind[a] == STATE && q->xdiag[q->pos[a]] >= 0) {  /* (P E)_a = P_aa T_a */
+      const int p = q->pos[a];
+      const double v = Px[q->xdiag[p]];
+      q->xw[p] = v;
+      tx[p] = ta + v * q->s[p];
+      continue;
+    }
     memset(y, 0, sizeof y);
     for (k = q->prow[a]; k < q->prow[a + 1]; ++k) {  /* y = (P E)_a, ta = t_a */
       const double v = Px[q->pidx[k]];
@@ -337,17 +363,21 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
       for (j = 0; j <= m; ++j) q->H[p][j] += y[j];
     }
   }
+  /* (Y_p = P_pp T_p for the states with xdiag >= 0: T_p, weight P_pp) */
+#define Y_OF(p) (q->xdiag[p] >= 0 ? q->T[p] : q->Y[p])
+#define W_OF(p) (q->xdiag[p] >= 0 ? q->xw[p] : 1.0)
   for (k = 0; k < NX;) {
     const int p0 = q->xorder[k], hp = q->hi_x[p0];
-    const double *T0 = q->T[p0], *Y0 = q->Y[p0];
+    const double *T0 = q->T[p0], *Y0 = Y_OF(p0), w0 = W_OF(p0);
     if (k + 2 < NX && q->hi_x[q->xorder[k + 2]] == hp) {  /* three states */
       const int p1 = q->xorder[k + 1], p2 = q->xorder[k + 2];
-      const double *T1 = q->T[p1], *T2 = q->T[p2], *Y1 = q->Y[p1], *Y2 = q->Y[p2];
-      const double t0 = tx[p0], t1 = tx[p1], t2 = tx[p2];
+      const double *T1 = q->T[p1], *T2 = q->T[p2], *Y1 = Y_OF(p1), *Y2 = Y_OF(p2);
+      const double t0 = tx[p0], t1 = tx[p1], t2 = tx[p2], w1 = W_OF(p1), w2 = W_OF(p2);
       for (i = 0; i < hp; ++i) {
         double *restrict Hi = q->H[i];
         const double a0 = T0[i], a1 = T1[i], a2 = T2[i];
-        for (j = 0; j <= i; ++j) Hi[j] += (a0 * Y0[j] + a1 * Y1[j]) + a2 * Y2[j];
+        const double b0 = a0 * w0, b1 = a1 * w1, b2 = a2 * w2;
+        for (j = 0; j <= i; ++j) Hi[j] += (b0 * Y0[j] + b1 * Y1[j]) + b2 * Y2[j];
         q->g[i] += (t0 * a0 + t1 * a1) + t2 * a2;
       }
       k += 3;
@@ -355,13 +385,15 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
       const double t0 = tx[p0];
       for (i = 0; i < hp; ++i) {
         double *restrict Hi = q->H[i];
-        const double a0 = T0[i];
-        for (j = 0; j <= i; ++j) Hi[j] += a0 * Y0[j];
+        const double a0 = T0[i], b0 = a0 * w0;
+        for (j = 0; j <= i; ++j) Hi[j] += b0 * Y0[j];
         q->g[i] += t0 * a0;
       }
       k += 1;
     }
   }
+#undef Y_OF
+#undef W_OF
   for (i = 0; i < NU; ++i)  /* the upper triangle of H */
     for (j = i + 1; j < NU; ++j) q->H[i][j] = q->H[j][i];
   for (j = 0; j < NE; ++j) {

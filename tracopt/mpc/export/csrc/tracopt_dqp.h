@@ -82,6 +82,8 @@ typedef struct {
   int xrank[TRACOPT_DQP_NX];              /* xorder[xrank[p]] = p */
   int xstart[TRACOPT_DQP_NU];             /* hi_x[xorder[k]] > j for k >= xstart[j] */
   int he_idx[TRACOPT_DQP_NE];             /* position in Px of a slack's diagonal, -1 */
+  int xdiag[TRACOPT_DQP_NX];              /* position in Px of a state's diagonal if its row
+                                             of P (X, U part) is only that, else -1 */
   /* rows (of M, minus NB): kind 0 dense (member of group row_group, C = +- C_g),
    * 1 short (C = sc0 e_sj0 + sc1 e_sj1), 2 slack bound; a slack coefficient ce */
   int row_kind[TRACOPT_DQP_NI], row_group[TRACOPT_DQP_NI], row_slack[TRACOPT_DQP_NI];
@@ -100,7 +102,8 @@ typedef struct {
   int bs[TRACOPT_DQP_NI];                 /* the slack of bound row b0 + k */
   /* condensed QP, per step */
   double T[TRACOPT_DQP_NX][TRACOPT_DQP_NU], s[TRACOPT_DQP_NX];
-  double Y[TRACOPT_DQP_NX][TRACOPT_DQP_NU];  /* (P E) by rows of the states */
+  double Y[TRACOPT_DQP_NX][TRACOPT_DQP_NU];  /* (P E) by rows of the states (xdiag < 0) */
+  double xw[TRACOPT_DQP_NX];              /* P_pp of the states with xdiag >= 0 */
   double H[TRACOPT_DQP_NU][TRACOPT_DQP_NU], g[TRACOPT_DQP_NU];  /* H: both triangles */
   double He[TRACOPT_DQP_NE + 1], ge[TRACOPT_DQP_NE + 1];
   double CT[TRACOPT_DQP_NU][TRACOPT_DQP_NI];  /* C of the groups, by columns */
