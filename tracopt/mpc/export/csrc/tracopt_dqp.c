@@ -203,6 +203,20 @@ static int inequalities(tracopt_dqp *q) {
     while (g < q->ng && q->g_hi[g] <= j) ++g;
     q->gstart[j] = g;
   }
+  for (g = 0; g < q->ng; ++g) {  /* two rows with the same columns (slacks aside) */
+    const int r0 = q->g_row[g][0] + NB, r1 = q->g_row[g][1] + NB;
+    int k0, k1, same = q->g_row[g][1] >= 0;
+    for (k0 = q->rowptr[r0], k1 = q->rowptr[r1]; same; ++k0, ++k1) {
+      while (k0 < q->rowptr[r0 + 1] && q->kind[q->rcol[k0]] == SLACK) ++k0;
+      while (k1 < q->rowptr[r1 + 1] && q->kind[q->rcol[k1]] == SLACK) ++k1;
+      if (k0 == q->rowptr[r0 + 1] || k1 == q->rowptr[r1 + 1]) {
+        same = k0 == q->rowptr[r0 + 1] && k1 == q->rowptr[r1 + 1];
+        break;
+      }
+      same = q->rcol[k0] == q->rcol[k1];
+    }
+    q->g_same[g] = same;
+  }
   {  /* the places of the rows (tracopt_dqp.h), the short rows' torques by place */
     int sj[NI][2], ns = 0, nb = 0;
     for (g = 0; g < q->ng; ++g) {
@@ -410,7 +424,31 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
     const int ri = r - NB, kind = q->row_kind[ri], gr = q->row_group[ri], pl = q->rin[ri];
     double off = 0;
     q->ce[pl] = 0;
-    if (kind == DENSE) {
+    if (kind == DENSE && q->g_row[gr][0] != ri && q->g_same[gr]) {
+      /* a second row with the first's pattern (init): C = +- the first's C exactly if
+       * its entries are +- the first's (C = M_X T + M_U is linear in them) */
+      const int r1 = q->g_row[gr][0] + NB;
+      int k1;
+      double sg = 0, scale = 0;
+      for (k = q->rowptr[r], k1 = q->rowptr[r1]; k < q->rowptr[r + 1]; ++k) {
+        const double v = Mx[q->ridx[k]];
+        c = q->rcol[k];
+        if (q->kind[c] == SLACK) { q->ce[pl] = v; continue; }
+        if (q->kind[c] == STATE) off += v * q->s[q->pos[c]];
+        while (q->kind[q->rcol[k1]] == SLACK) ++k1;
+        if (fabs(Mx[q->ridx[k1]]) > scale) { scale = fabs(Mx[q->ridx[k1]]); sg = v / Mx[q->ridx[k1]]; }
+        ++k1;
+      }
+      sg = sg < 0 ? -1.0 : 1.0;
+      for (k = q->rowptr[r], k1 = q->rowptr[r1]; k < q->rowptr[r + 1]; ++k) {
+        if (q->kind[q->rcol[k]] == SLACK) continue;
+        while (q->kind[q->rcol[k1]] == SLACK) ++k1;
+        if (fabs(Mx[q->ridx[k]] - sg * Mx[q->ridx[k1]]) > 1e-12 * scale)
+          return TRACOPT_DQP_BAD_STRUCTURE;
+        ++k1;
+      }
+      q->sgn2[gr] = sg;
+    } else if (kind == DENSE) {
       const int hi = q->g_hi[gr];
       for (j = 0; j < hi; ++j) y[j] = 0;
       for (k = q->rowptr[r]; k < q->rowptr[r + 1]; ++k) {
@@ -431,11 +469,12 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
         for (j = 0; j < hi; ++j) q->CT[j][gr] = q->Cg[gr][j] = y[j];
       } else {  /* a second row: the same C up to the sign */
         double sg = 0, scale = 0;
+        const double *Cg = q->Cg[gr];
         for (j = 0; j < hi; ++j)
-          if (fabs(q->CT[j][gr]) > scale) { scale = fabs(q->CT[j][gr]); sg = y[j] / q->CT[j][gr]; }
+          if (fabs(Cg[j]) > scale) { scale = fabs(Cg[j]); sg = y[j] / Cg[j]; }
         sg = sg < 0 ? -1.0 : 1.0;
         for (j = 0; j < hi; ++j)
-          if (fabs(y[j] - sg * q->CT[j][gr]) > 1e-12 * scale) return TRACOPT_DQP_BAD_STRUCTURE;
+          if (fabs(y[j] - sg * Cg[j]) > 1e-12 * scale) return TRACOPT_DQP_BAD_STRUCTURE;
         q->sgn2[gr] = sg;
       }
     } else {

@@ -91,6 +91,9 @@ typedef struct {
   int ng;                                 /* groups of dense rows, by increasing hi */
   int g_hi[TRACOPT_DQP_NI], g_row[TRACOPT_DQP_NI][2], g_slack[TRACOPT_DQP_NI];
   int gstart[TRACOPT_DQP_NU];             /* g_hi[g] > j for g >= gstart[j] */
+  int g_same[TRACOPT_DQP_NI];             /* 1: the group's two rows have the same columns
+                                             (slacks aside; the second row's C is then
+                                             checked on its entries of M) */
   /* The rows as the interior point stores them, in blocks by kind (no index lists in
    * its loops): [0, ng) the first row of each group, [ng, 2 ng) its second row (a
    * padding row where a group has one: no sides, C = 0), then the short rows
