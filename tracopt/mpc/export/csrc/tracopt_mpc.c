@@ -70,6 +70,9 @@ int tracopt_mpc_set_soil(tracopt_mpc_mem *mem, const double soil[TRACOPT_MPC_N_S
       mem->have_soil = 0;
       return TRACOPT_MPC_QP_FAILED;
     }
+  /* in the order the QP data read it (the work is free here) */
+  memcpy(mem->work, mem->tab, sizeof mem->tab);
+  tracopt_mpc_qpdata_layout(mem->work, mem->tab);
 #endif
   memcpy(mem->soil, soil, sizeof mem->soil);
   mem->have_soil = 1;

@@ -75,8 +75,11 @@
 #define TRACOPT_MPC_TABLE_SZ_ARG 1
 #define TRACOPT_MPC_TABLE_SZ_RES 1
 #endif
-#define TRACOPT_MPC_SZ_W (tracopt_mpc_qpdata_SZ_W > TRACOPT_MPC_TABLE_SZ_W \
-                          ? tracopt_mpc_qpdata_SZ_W : TRACOPT_MPC_TABLE_SZ_W)
+#define TRACOPT_MPC_SZ_W0 (tracopt_mpc_qpdata_SZ_W > TRACOPT_MPC_TABLE_SZ_W \
+                           ? tracopt_mpc_qpdata_SZ_W : TRACOPT_MPC_TABLE_SZ_W)
+/* (at least the table: tracopt_mpc_set_soil reorders it through the work) */
+#define TRACOPT_MPC_SZ_W (TRACOPT_MPC_SZ_W0 > TRACOPT_MPC_NTAB ? TRACOPT_MPC_SZ_W0 \
+                          : TRACOPT_MPC_NTAB)
 #define TRACOPT_MPC_SZ_IW (tracopt_mpc_qpdata_SZ_IW > TRACOPT_MPC_TABLE_SZ_IW \
                            ? tracopt_mpc_qpdata_SZ_IW + 1 : TRACOPT_MPC_TABLE_SZ_IW + 1)
 #define TRACOPT_MPC_SZ_ARG (tracopt_mpc_qpdata_SZ_ARG > TRACOPT_MPC_TABLE_SZ_ARG \
@@ -135,7 +138,8 @@ typedef struct {
   /* the QP as l <= M z <= u (gathers of the above) */
   double Mx[TRACOPT_MPC_NNZ_M], l[TRACOPT_MPC_NM], u[TRACOPT_MPC_NM];
 #if TRACOPT_MPC_TABLE
-  double tab[TRACOPT_MPC_NTAB];  /* force table of the soil (tracopt_mpc_set_soil) */
+  double tab[TRACOPT_MPC_NTAB];  /* force table of the soil (tracopt_mpc_set_soil), in the
+                                    order of tracopt_mpc_qpdata_layout */
 #endif
   /* work of the generated functions */
   const double *arg[TRACOPT_MPC_SZ_ARG];

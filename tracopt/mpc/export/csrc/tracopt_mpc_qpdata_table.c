@@ -26,18 +26,30 @@
 
 typedef int (*stage_fn)(const double **arg, double **res, int *iw, double *w, int mem);
 
+void tracopt_mpc_qpdata_layout(const double *tab, double *out) {
+  int m, kind, node;
+  for (m = 0; m < NF; ++m)
+    for (kind = 0; kind < 4; ++kind)
+      for (node = 0; node < BLOCK; ++node)
+        out[(4 * node + kind) * NF + m] = tab[(4 * m + kind) * BLOCK + node];
+}
+
 /* ff = (F_m, dF_m/dX, dF_m/dY for the forces m), at the node units (X, Y) of the table
  * (X = (theta_f - theta_0) / dtheta, Y = (s - s_0) / ds, clamped to the table by the
- * generated code). In the cell (i, j) = (min(floor X, NA - 2), min(floor Y, NS - 2)),
- * with t = X - i, v = Y - j: F = sum over the corners (a, b) of
+ * generated code), from the table in the driver's order (tracopt_mpc_qpdata_layout:
+ * the 4 NF numbers of a node together; the loops over the forces vectorise). In the
+ * cell (i, j) = (min(floor X, NA - 2), min(floor Y, NS - 2)), with t = X - i,
+ * v = Y - j: F = sum over the corners (a, b) of
  * V h_a(t) h_b(v) + V_theta g_a(t) h_b(v) + V_s h_a(t) g_b(v) + V_theta,s g_a(t) g_b(v),
  * h_0 = 2t^3 - 3t^2 + 1, h_1 = 3t^2 - 2t^3, g_0 = (t^3 - 2t^2 + t) dtheta,
  * g_1 = (t^3 - t^2) dtheta (ds in v): tracopt.mpc.forcetable._interpolate. Outside the
  * table, or a NaN: NaN (as CasADi's checked gather). */
-static void table_eval(const double *tab, double X, double Y, double *ff) {
+static void table_eval(const double *restrict tab, double X, double Y, double *restrict ff) {
   int m, i, j;
   double fi, fj, t, t2, t3, v, v2, v3;
   double a0, a1, b0, b1, da0, db0, db1, c0, c1, e0, e1, dc0, de0, de1;
+  double p0[NF], p1[NF], q0[NF], q1[NF], dp0[NF], dp1[NF], dq0[NF], dq1[NF];
+  const double *n00, *n10, *n01, *n11;
   if (!(X >= 0 && X <= NA - 1 && Y >= 0 && Y <= NS - 1)) {
     for (m = 0; m < 3 * NF; ++m) ff[m] = NAN;
     return;
@@ -68,24 +80,29 @@ static void table_eval(const double *tab, double X, double Y, double *ff) {
   dc0 = 6 * v2 - 6 * v;
   de0 = (3 * v2 - 4 * v + 1) * TRACOPT_QPD_DS;
   de1 = (3 * v2 - 2 * v) * TRACOPT_QPD_DS;
+  /* the cell's corners (a, b): the node i + a + NA (j + b), its value, d/dtheta, d/ds,
+   * d2/dtheta ds of each force (tracopt.mpc.forcetable.TableLayout) */
+  n00 = tab + 4 * NF * (i + NA * j);
+  n10 = n00 + 4 * NF;
+  n01 = n00 + 4 * NF * NA;
+  n11 = n01 + 4 * NF;
   for (m = 0; m < NF; ++m) {
-    /* the cell's corner (0, 0) in the four blocks of force m: value, d/dtheta, d/ds,
-     * d2/dtheta ds (tracopt.mpc.forcetable.TableLayout) */
-    const double *V = tab + (4 * m) * BLOCK + i + NA * j;
-    const double *Vt = V + BLOCK, *Vs = V + 2 * BLOCK, *Vts = V + 3 * BLOCK;
     /* along t at the slip rows b = 0, 1: the value part (p) and the slope part (q) in v,
      * and their t-derivatives */
-    const double p0 = a0 * V[0] + a1 * V[1] + b0 * Vt[0] + b1 * Vt[1];
-    const double p1 = a0 * V[NA] + a1 * V[NA + 1] + b0 * Vt[NA] + b1 * Vt[NA + 1];
-    const double q0 = a0 * Vs[0] + a1 * Vs[1] + b0 * Vts[0] + b1 * Vts[1];
-    const double q1 = a0 * Vs[NA] + a1 * Vs[NA + 1] + b0 * Vts[NA] + b1 * Vts[NA + 1];
-    const double dp0 = da0 * (V[0] - V[1]) + db0 * Vt[0] + db1 * Vt[1];
-    const double dp1 = da0 * (V[NA] - V[NA + 1]) + db0 * Vt[NA] + db1 * Vt[NA + 1];
-    const double dq0 = da0 * (Vs[0] - Vs[1]) + db0 * Vts[0] + db1 * Vts[1];
-    const double dq1 = da0 * (Vs[NA] - Vs[NA + 1]) + db0 * Vts[NA] + db1 * Vts[NA + 1];
-    ff[m] = c0 * p0 + c1 * p1 + e0 * q0 + e1 * q1;
-    ff[NF + m] = c0 * dp0 + c1 * dp1 + e0 * dq0 + e1 * dq1;
-    ff[2 * NF + m] = dc0 * (p0 - p1) + de0 * q0 + de1 * q1;
+    const int V = m, Vt = NF + m, Vs = 2 * NF + m, Vts = 3 * NF + m;
+    p0[m] = a0 * n00[V] + a1 * n10[V] + b0 * n00[Vt] + b1 * n10[Vt];
+    p1[m] = a0 * n01[V] + a1 * n11[V] + b0 * n01[Vt] + b1 * n11[Vt];
+    q0[m] = a0 * n00[Vs] + a1 * n10[Vs] + b0 * n00[Vts] + b1 * n10[Vts];
+    q1[m] = a0 * n01[Vs] + a1 * n11[Vs] + b0 * n01[Vts] + b1 * n11[Vts];
+    dp0[m] = da0 * (n00[V] - n10[V]) + db0 * n00[Vt] + db1 * n10[Vt];
+    dp1[m] = da0 * (n01[V] - n11[V]) + db0 * n01[Vt] + db1 * n11[Vt];
+    dq0[m] = da0 * (n00[Vs] - n10[Vs]) + db0 * n00[Vts] + db1 * n10[Vts];
+    dq1[m] = da0 * (n01[Vs] - n11[Vs]) + db0 * n01[Vts] + db1 * n11[Vts];
+  }
+  for (m = 0; m < NF; ++m) {
+    ff[m] = c0 * p0[m] + c1 * p1[m] + e0 * q0[m] + e1 * q1[m];
+    ff[NF + m] = c0 * dp0[m] + c1 * dp1[m] + e0 * dq0[m] + e1 * dq1[m];
+    ff[2 * NF + m] = dc0 * (p0[m] - p1[m]) + de0 * q0[m] + de1 * q1[m];
   }
 }
 
