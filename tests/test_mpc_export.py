@@ -237,6 +237,50 @@ def _points(n_steps=6):
     return out
 
 
+def test_table_qp_data_equal_the_python_rtis(controller):
+    # the exported QP data with table forces (a C driver: the spline evaluated in C, the
+    # chain rule through the forces in generated stages) against the Python RTI's
+    # qp_nonzeros_function (CasADi's AD through the spline's polynomial) at the closed
+    # loop's linearisation points and perturbed ones: every nonzero of P, q, G, h, A, b
+    # to 1e-12 relative to the output's largest entry
+    import ctypes
+
+    import casadi as ca
+
+    from tracopt.mpc.codegen import qp_nonzeros_function, table_function
+    from tracopt.mpc.layout import NP, PARAMETERS
+
+    fn = qp_nonzeros_function(TABLE)
+    lib = ctypes.CDLL(str(controller.library))
+    ptr = ctypes.POINTER(ctypes.c_double)
+    raw = np.asarray(table_function(TABLE)(LUNAR.parameter_vector())).ravel()
+    tab = np.zeros_like(raw)
+    lib.tracopt_mpc_qpdata_layout(raw.ctypes.data_as(ptr), tab.ctypes.data_as(ptr))
+    assert sorted(tab) == sorted(raw)  # a reordering
+    rng = np.random.default_rng(3)
+    work = np.zeros(100000)
+    iw = (ctypes.c_int * 64)()
+    points = [(x, u, w) for x, u, w in _points(3)]
+    points += [(x, u, w * (1 + 0.05 * rng.standard_normal(w.size))) for x, u, w in points]
+    for x, u_prev, w_bar in points:
+        p = np.zeros(NP)
+        p[PARAMETERS.state] = x
+        p[PARAMETERS.torque] = u_prev
+        p[PARAMETERS.speed_reference] = 0.1
+        p[PARAMETERS.external_force] = 3.0
+        p[PARAMETERS.soil] = LUNAR.parameter_vector()
+        p[PARAMETERS.bound] = BOUND
+        ref = [np.asarray(ca.DM(o).nonzeros()) for o in fn(w_bar, p, raw)]
+        got = [np.zeros(fn.nnz_out(i)) for i in range(fn.n_out())]
+        w_c, p_c = np.ascontiguousarray(w_bar, float), np.ascontiguousarray(p, float)
+        args = (ptr * 3)(*(a.ctypes.data_as(ptr) for a in (w_c, p_c, tab)))
+        res = (ptr * 6)(*(g.ctypes.data_as(ptr) for g in got))
+        assert lib.tracopt_mpc_qpdata(args, res, iw, work.ctypes.data_as(ptr), 0) == 0
+        for name, g, r in zip(fn.name_out(), got, ref):
+            np.testing.assert_allclose(g, r, rtol=0, atol=1e-12 * max(1.0, np.abs(r).max()),
+                                       err_msg=name)
+
+
 def test_first_torque_equals_the_python_rti(controller):
     # at the same state and linearisation point, the C controller (interior point to
     # 1e-9) and the Python RTI (OSQP to 1e-10, polished): the same QP, so the same first
