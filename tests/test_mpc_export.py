@@ -338,6 +338,20 @@ def test_warm_start_solves_the_same_qps_in_fewer_iterations(controller):
         CController(TABLE, warm_start=1)
 
 
+def test_generic_index_lists_give_the_same_steps(controller):
+    # the interior point's loops over the slacks with index lists (built with
+    # -DTRACOPT_DQP_GENERIC) and without (the regular structure of the OCP: slack g is
+    # group g's and bound row g's): the same arithmetic, so the same plans bit for bit
+    generic = CController(TABLE, cflags=f"{DEFAULT_CFLAGS} -DTRACOPT_DQP_GENERIC")
+    regular = CController(TABLE)
+    for x, u_prev, w_bar in _points(3):
+        a = regular.step(x, u_prev, 0.1, 3.0, LUNAR, BOUND, guess=w_bar)
+        b = generic.step(x, u_prev, 0.1, 3.0, LUNAR, BOUND, guess=w_bar)
+        assert a.success and b.success
+        np.testing.assert_array_equal(a.plan, b.plan)
+        assert a.iterations == b.iterations
+
+
 def test_iteration_cap_returns_its_status_and_the_fallback(controller):
     c = CController(TABLE, max_iter=1)
     res = c.step(STATE, 3.0, 0.1, 3.0, LUNAR, BOUND)

@@ -31,6 +31,12 @@
 enum { STATE = 0, TORQUE = 1, SLACK = 2 };
 enum { DENSE = 0, SHORT = 1, BOUND = 2 };
 
+/* the slack of group g and of bound row b0 + k; in the regular structure (q->regular:
+ * slack g is group g's and bound row k's, tracopt_dqp_init) the index itself, a
+ * test the compiler takes out of the loops (their contiguous versions vectorise) */
+#define GS(g) (q->regular ? (g) : q->gs[g])
+#define BS(k) (q->regular ? (k) : q->bs[k])
+
 /* sum_{k0 <= k < n} a[k] b[k], in two partial sums (lanes of one vector: the
  * compiler vectorises it without reassociating) */
 static double dot(const double *a, const double *b, int k0, int n) {
@@ -285,9 +291,16 @@ static int hessian_rows(tracopt_dqp *q) {
 }
 
 int tracopt_dqp_init(tracopt_dqp *q) {
+  int k;
   memset(q, 0, sizeof *q);
   if (kinds_and_rows(q) || equalities(q) || inequalities(q) || hessian_rows(q))
     return TRACOPT_DQP_BAD_STRUCTURE;
+  q->regular = q->ng == NE && q->n_bound == NE;
+  for (k = 0; k < q->ng && q->regular; ++k) q->regular = q->gs[k] == k;
+  for (k = 0; k < q->n_bound && q->regular; ++k) q->regular = q->bs[k] == k;
+#ifdef TRACOPT_DQP_GENERIC
+  q->regular = 0;  /* the index lists always (tests: the same results) */
+#endif
   return TRACOPT_DQP_SOLVED;
 }
 
@@ -606,9 +619,9 @@ static double direction(tracopt_dqp *q, double amax, int corrector, double smu) 
     q->psi[i] -= (q->ll[i] * q->rpl[i] - rc) * q->isl[i];
   }
   for (j = 0; j <= NE; ++j) q->be[j] = -q->rd_e[j];
-  for (k = 0; k < q->n_bound; ++k) q->be[q->bs[k]] -= q->ce[b0 + k] * q->psi[b0 + k];
+  for (k = 0; k < q->n_bound; ++k) q->be[BS(k)] -= q->ce[b0 + k] * q->psi[b0 + k];
   for (g = 0; g < ng; ++g) {  /* the rows of the group, the slack block eliminated */
-    const int js = q->gs[g];
+    const int js = GS(g);
     const double be = q->be[js] - (q->ce[g] * q->psi[g] + q->ce[ng + g] * q->psi[ng + g]);
     q->be[js] = be;
     q->gv[g] = q->psi[g] + q->sgn2[g] * q->psi[ng + g] + q->ga12[g] * be * q->Dinv[js];
@@ -625,7 +638,7 @@ static double direction(tracopt_dqp *q, double amax, int corrector, double smu) 
   c_times(q, q->dzu, q->gv);  /* C_g dzu */
   for (j = 0; j <= NE; ++j) q->dze[j] = q->be[j] * q->Dinv[j];
   for (g = 0; g < ng; ++g) {
-    const int js = q->gs[g];
+    const int js = GS(g);
     const double dz = (q->be[js] - q->ga12[g] * q->gv[g]) * q->Dinv[js];
     q->dze[js] = dz;
     q->cdy[g] = q->gv[g] + q->ce[g] * dz;
@@ -633,7 +646,7 @@ static double direction(tracopt_dqp *q, double amax, int corrector, double smu) 
   }
   for (k = 0; k < q->n_short; ++k)
     q->cdy[s0 + k] = q->sc[k][0] * q->dzu[q->sj[k][0]] + q->sc[k][1] * q->dzu[q->sj[k][1]];
-  for (k = 0; k < q->n_bound; ++k) q->cdy[b0 + k] = q->ce[b0 + k] * q->dze[q->bs[k]];
+  for (k = 0; k < q->n_bound; ++k) q->cdy[b0 + k] = q->ce[b0 + k] * q->dze[BS(k)];
   /* the sides' steps; the largest ratio -d/v of a decreasing slack or multiplier v
    * (masked sides: d = 0) */
   for (i = 0; i < nr; ++i) {
@@ -676,10 +689,10 @@ static void newton_matrix(tracopt_dqp *q) {
   for (j = 0; j <= NE; ++j) q->D[j] = q->He[j];
   for (k = 0; k < q->n_bound; ++k) {  /* D_j without the dense rows of slack j */
     i = b0 + k;
-    q->D[q->bs[k]] += w[i] * q->ce[i] * q->ce[i];
+    q->D[BS(k)] += w[i] * q->ce[i] * q->ce[i];
   }
   for (g = 0; g < ng; ++g) {
-    const int js = q->gs[g];
+    const int js = GS(g);
     const double w1 = w[g], w2 = w[ng + g];
     const double c1 = q->ce[g], c2 = q->sgn2[g] * q->ce[ng + g];
     const double dr = q->D[js], d = dr + w1 * c1 * c1 + w2 * c2 * c2;
@@ -806,9 +819,9 @@ int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
       for (i = 0; i < NU; ++i) q->rd_u[i] += t * Hj[i];
     }
     for (j = 0; j <= NE; ++j) q->rd_e[j] = q->ge[j] + q->He[j] * q->ze[j];
-    for (k = 0; k < q->n_bound; ++k) q->rd_e[q->bs[k]] += q->ce[b0 + k] * lr[b0 + k];
+    for (k = 0; k < q->n_bound; ++k) q->rd_e[BS(k)] += q->ce[b0 + k] * lr[b0 + k];
     for (g = 0; g < ng; ++g) {
-      q->rd_e[q->gs[g]] += q->ce[g] * lr[g] + q->ce[ng + g] * lr[ng + g];
+      q->rd_e[GS(g)] += q->ce[g] * lr[g] + q->ce[ng + g] * lr[ng + g];
       q->gv[g] = lr[g] + q->sgn2[g] * lr[ng + g];
     }
     for (k = 0; k < q->n_short; ++k) {

@@ -103,6 +103,7 @@ typedef struct {
   int nr, s0, b0, n_short, n_bound, rin[TRACOPT_DQP_NI];
   int gs[TRACOPT_DQP_NI];                 /* the slack of group g (NE: none) */
   int bs[TRACOPT_DQP_NI];                 /* the slack of bound row b0 + k */
+  int regular;                            /* 1: gs[g] = g, bs[k] = k for all NE slacks */
   /* condensed QP, per step */
   double T[TRACOPT_DQP_NX][TRACOPT_DQP_NU], s[TRACOPT_DQP_NX];
   double Y[TRACOPT_DQP_NX][TRACOPT_DQP_NU];  /* (P E) by rows of the states (xdiag < 0) */
