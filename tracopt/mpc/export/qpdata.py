@@ -166,7 +166,11 @@ def driver_header(settings, sizes: dict) -> str:
         f"#define TRACOPT_QPD_SZ_RES {res}",
         f"#define TRACOPT_QPD_SZ_W {w}",
         f"#define TRACOPT_QPD_LOCATE {stage_names[0]}",
-        "#define TRACOPT_QPD_STAGES " + ", ".join(stage_names[1:n_stages]),
+        "/* stage i < NST - 1 (a conditional chain: no table of function pointers) */",
+        "#define TRACOPT_QPD_STAGE(i, a, r, iw, w) \\",
+        "  (" + " : ".join(f"(i) == {i} ? {f}(a, r, iw, w, 0)"
+                         for i, f in enumerate(stage_names[1:n_stages - 1]))
+        + (" : " if n_stages > 2 else "") + f"{stage_names[n_stages - 1]}(a, r, iw, w, 0))",
         f"#define TRACOPT_QPD_LAST {stage_names[n_stages]}",
         f"#define TRACOPT_QPD_ASSEMBLE {stage_names[n_stages + 1]}",
         "", "#endif", "",

@@ -24,8 +24,6 @@
 #define BLOCK (NA * NS)
 #define NK (3 * (3 + 2))  /* entries of one stage's rates k_i = (f, J [S; du]) */
 
-typedef int (*stage_fn)(const double **arg, double **res, int *iw, double *w, int mem);
-
 void tracopt_mpc_qpdata_layout(const double *tab, double *out) {
   int m, kind, node;
   for (m = 0; m < NF; ++m)
@@ -107,7 +105,6 @@ static void table_eval(const double *restrict tab, double X, double Y, double *r
 }
 
 int tracopt_mpc_qpdata(const double **arg, double **res, int *iw, double *w, int mem) {
-  static const stage_fn stage[NST - 1] = {TRACOPT_QPD_STAGES};
   const double *wv = arg[0], *p = arg[1], *tab = arg[2];
   const double *a[TRACOPT_QPD_SZ_ARG];
   double *r[TRACOPT_QPD_SZ_RES];
@@ -130,7 +127,7 @@ int tracopt_mpc_qpdata(const double **arg, double **res, int *iw, double *w, int
       table_eval(tab, xy[0], xy[1], ff);
       r[0] = K + NK * i;
       r[1] = xy;
-      if (stage[i](a, r, iw, work, 0)) return 1;
+      if (TRACOPT_QPD_STAGE(i, a, r, iw, work)) return 1;
     }
     table_eval(tab, xy[0], xy[1], ff);
     r[0] = xf + 3 * k;
