@@ -3,7 +3,8 @@
 * :func:`generate_function`: a ``casadi.Function`` as C99 (``CodeGenerator`` with a header,
   ``casadi_int`` = int, no CasADi runtime, no main), renamed and made warning-free
   (``-Wall -Wextra``: CasADi leaves some work arguments unused), its ``fmax``/``fmin``
-  written inline (the same values, without a call into libm);
+  written inline (the same values, without a call into libm); :func:`generate_functions`,
+  several functions in one file for a caller that passes every pointer;
 * :func:`data_sources`: ``tracopt_mpc_data.h`` / ``.c``, the sizes, the settings and the
   index tables of one step (the OCP's layout :func:`tracopt.mpc.layout.layout`, its
   shift :func:`tracopt.mpc.layout.shift_index`, the variable scales

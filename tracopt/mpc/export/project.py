@@ -149,7 +149,9 @@ def export_c(settings: OCPSettings, wheel: Wheel, soil: Soil, out_dir, *,
     unit, the status codes, the fallback torque), ``tracopt_mpc.c`` (the step),
     ``tracopt_dqp.c/.h`` (condensed QP and interior point), ``tracopt_mpc_data.c/.h``
     (sizes, settings, index tables), ``tracopt_mpc_qpdata.c/.h`` (CasADi: the QP data of a
-    step), ``tracopt_mpc_table.c/.h`` (CasADi: soil -> force table, with
+    step; with ``prediction_forces="table"`` a C driver around the generated stages and
+    assembly ``tracopt_mpc_qpstages.c/.h``, :mod:`tracopt.mpc.export.qpdata`),
+    ``tracopt_mpc_table.c/.h`` (CasADi: soil -> force table, with
     ``prediction_forces="table"``), ``tracopt_mpc_clock.c/.h`` (timing, POSIX), the
     demo ``demo.c``, ``demo_scenario.h`` and ``tracopt_mpc_plant.c/.h`` (CasADi: the
     accurate plant), a Makefile (static library, shared library, demo).
