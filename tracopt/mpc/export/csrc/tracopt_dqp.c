@@ -565,11 +565,29 @@ static int chol_pivot(double *Sk, int k, double *dinv) {
 }
 
 /* Cholesky S = R'R in place, R upper triangular (S and R in the upper triangle, by
- * rows): right-looking, two pivots at a time (rank-two updates, axpys along the rows);
+ * rows): right-looking, four pivots at a time (rank-four updates, axpys along the rows;
+ * the rest two and one at a time);
  * inverse pivots in dinv. 0 ok, 1 not positive definite */
 static int cholesky(double S[NU][NU], double *dinv) {
   int i, j, k;
-  for (k = 0; k + 1 < NU; k += 2) {
+  for (k = 0; k + 3 < NU; k += 4) {  /* four pivots, then a rank-four update */
+    double *restrict S0 = S[k], *restrict S1 = S[k + 1];
+    double *restrict S2 = S[k + 2], *restrict S3 = S[k + 3];
+    if (chol_pivot(S0, k, dinv)) return 1;
+    for (i = k + 1; i < NU; ++i) S1[i] -= S0[k + 1] * S0[i];
+    if (chol_pivot(S1, k + 1, dinv)) return 1;
+    for (i = k + 2; i < NU; ++i) S2[i] -= S0[k + 2] * S0[i] + S1[k + 2] * S1[i];
+    if (chol_pivot(S2, k + 2, dinv)) return 1;
+    for (i = k + 3; i < NU; ++i)
+      S3[i] -= (S0[k + 3] * S0[i] + S1[k + 3] * S1[i]) + S2[k + 3] * S2[i];
+    if (chol_pivot(S3, k + 3, dinv)) return 1;
+    for (j = k + 4; j < NU; ++j) {
+      double *restrict Sj = S[j];
+      const double t0 = S0[j], t1 = S1[j], t2 = S2[j], t3 = S3[j];
+      for (i = j; i < NU; ++i) Sj[i] -= (t0 * S0[i] + t1 * S1[i]) + (t2 * S2[i] + t3 * S3[i]);
+    }
+  }
+  for (; k + 1 < NU; k += 2) {
     double *restrict S0 = S[k], *restrict S1 = S[k + 1];
     if (chol_pivot(S0, k, dinv)) return 1;
     for (i = k + 1; i < NU; ++i) S1[i] -= S0[k + 1] * S0[i];
