@@ -3,7 +3,8 @@
 * :func:`generate_function`: a ``casadi.Function`` as C99 (``CodeGenerator`` with a header,
   ``casadi_int`` = int, no CasADi runtime, no main), renamed and made warning-free
   (``-Wall -Wextra``: CasADi leaves some work arguments unused), its ``fmax``/``fmin``
-  written inline (the same values, without a call into libm);
+  written inline (the same values, without a call into libm); :func:`generate_functions`,
+  several functions in one file for a caller that passes every pointer;
 * :func:`data_sources`: ``tracopt_mpc_data.h`` / ``.c``, the sizes, the settings and the
   index tables of one step (the OCP's layout :func:`tracopt.mpc.layout.layout`, its
   shift :func:`tracopt.mpc.layout.shift_index`, the variable scales
@@ -79,6 +80,45 @@ def generate_function(fn: ca.Function, name: str, folder: Path) -> tuple:
     (folder / f"{name}.c").write_text(_inline_fmax(_void_unused(code)))
     (folder / f"{name}.h").write_text(header)
     return renamed.sz_arg(), renamed.sz_res(), renamed.sz_iw(), renamed.sz_w()
+
+
+#: CasADi's reads of an input entry and writes of an output entry, each with a test for
+#: a null pointer (CasADi's "input absent: zeros" and "output not wanted").
+_NULL_READ = re.compile(r"\barg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0")
+_NULL_WRITE = re.compile(r"\bif \(res\[(\d+)\]!=0\) (res\[\1\]\[\d+\]=\w+;)")
+
+
+def _no_null_tests(code: str) -> str:
+    """``code`` without the null-pointer tests of single entries (every pointer given)."""
+    return _NULL_WRITE.sub(r"\2", _NULL_READ.sub(r"arg[\1][\2]", code))
+
+
+def generate_functions(fns: dict, name: str, folder: Path) -> dict:
+    """Write the functions ``fns`` ({C name: casadi.Function}) as one ``<name>.c`` / ``.h``.
+
+    As :func:`generate_function` (each function renamed to its key, a header with the
+    work sizes ``<key>_SZ_ARG`` ...), but for a caller that passes every input and every
+    output: the generated code's tests for null input and output pointers are left out
+    (a comment at the top of the file says so). Returns {key: (sz_arg, sz_res, sz_iw,
+    sz_w)}.
+    """
+    sizes = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        gen = ca.CodeGenerator(f"{name}.c", {"with_header": True, "casadi_int": "int",
+                                             "casadi_real": "double"})
+        for key, fn in fns.items():
+            sym = fn.mx_in() if fn.is_a("MXFunction") else fn.sx_in()
+            renamed = ca.Function(key, sym, fn.call(sym), fn.name_in(), fn.name_out())
+            gen.add(renamed)
+            sizes[key] = (renamed.sz_arg(), renamed.sz_res(), renamed.sz_iw(), renamed.sz_w())
+        gen.generate(f"{tmp}{os.sep}")
+        code = (Path(tmp) / f"{name}.c").read_text()
+        header = (Path(tmp) / f"{name}.h").read_text()
+    note = ("/* tracopt: the functions of this file need every input and every output "
+            "pointer (no NULL: CasADi's tests for them are left out). */\n")
+    (folder / f"{name}.c").write_text(note + _no_null_tests(_inline_fmax(_void_unused(code))))
+    (folder / f"{name}.h").write_text(header)
+    return sizes
 
 
 def _soil_units() -> dict:

@@ -31,6 +31,12 @@
 enum { STATE = 0, TORQUE = 1, SLACK = 2 };
 enum { DENSE = 0, SHORT = 1, BOUND = 2 };
 
+/* the slack of group g and of bound row b0 + k; in the regular structure (q->regular:
+ * slack g is group g's and bound row k's, tracopt_dqp_init) the index itself, a
+ * test the compiler takes out of the loops (their contiguous versions vectorise) */
+#define GS(g) (q->regular ? (g) : q->gs[g])
+#define BS(k) (q->regular ? (k) : q->bs[k])
+
 /* sum_{k0 <= k < n} a[k] b[k], in two partial sums (lanes of one vector: the
  * compiler vectorises it without reassociating) */
 static double dot(const double *a, const double *b, int k0, int n) {
@@ -203,6 +209,20 @@ static int inequalities(tracopt_dqp *q) {
     while (g < q->ng && q->g_hi[g] <= j) ++g;
     q->gstart[j] = g;
   }
+  for (g = 0; g < q->ng; ++g) {  /* two rows with the same columns (slacks aside) */
+    const int r0 = q->g_row[g][0] + NB, r1 = q->g_row[g][1] + NB;
+    int k0, k1, same = q->g_row[g][1] >= 0;
+    for (k0 = q->rowptr[r0], k1 = q->rowptr[r1]; same; ++k0, ++k1) {
+      while (k0 < q->rowptr[r0 + 1] && q->kind[q->rcol[k0]] == SLACK) ++k0;
+      while (k1 < q->rowptr[r1 + 1] && q->kind[q->rcol[k1]] == SLACK) ++k1;
+      if (k0 == q->rowptr[r0 + 1] || k1 == q->rowptr[r1 + 1]) {
+        same = k0 == q->rowptr[r0 + 1] && k1 == q->rowptr[r1 + 1];
+        break;
+      }
+      same = q->rcol[k0] == q->rcol[k1];
+    }
+    q->g_same[g] = same;
+  }
   {  /* the places of the rows (tracopt_dqp.h), the short rows' torques by place */
     int sj[NI][2], ns = 0, nb = 0;
     for (g = 0; g < q->ng; ++g) {
@@ -262,13 +282,25 @@ static int hessian_rows(tracopt_dqp *q) {
         q->pidx[q->prow[c] + cnt[c]++] = k;
       }
     }
+  for (a = 0; a < NW; ++a)  /* the states whose row of P is their diagonal only */
+    if (q->kind[a] == STATE) {
+      const int only = q->prow[a + 1] - q->prow[a] == 1 && q->pcol[q->prow[a]] == a;
+      q->xdiag[q->pos[a]] = only ? q->pidx[q->prow[a]] : -1;
+    }
   return 0;
 }
 
 int tracopt_dqp_init(tracopt_dqp *q) {
+  int k;
   memset(q, 0, sizeof *q);
   if (kinds_and_rows(q) || equalities(q) || inequalities(q) || hessian_rows(q))
     return TRACOPT_DQP_BAD_STRUCTURE;
+  q->regular = q->ng == NE && q->n_bound == NE;
+  for (k = 0; k < q->ng && q->regular; ++k) q->regular = q->gs[k] == k;
+  for (k = 0; k < q->n_bound && q->regular; ++k) q->regular = q->bs[k] == k;
+#ifdef TRACOPT_DQP_GENERIC
+  q->regular = 0;  /* the index lists always (tests: the same results) */
+#endif
   return TRACOPT_DQP_SOLVED;
 }
 
@@ -279,22 +311,36 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
   /* 1. states: z_X = s + T z_U by forward substitution on the equality rows */
   for (r = 0; r < NB; ++r) {
     double piv = Mx[q->pivot[r]], acc = l[r], inv;
-    double *Tr = q->T[r];
+    double *restrict Tr = q->T[r];
     const int hr = q->hi_x[r];
+    const double *Ts[3];
+    double vs[3];
+    int ns = 0;
     if (!(fabs(piv) > 0)) return TRACOPT_DQP_NUMERICAL;
     for (j = 0; j < hr; ++j) Tr[j] = 0;
+    /* the states' part by three at a time (one pass over Tr; T_p[j] = 0 for j >= hi_x[p]
+     * and hi_x[p] <= hr: zeros from init) */
     for (k = q->rowptr[r]; k < q->rowptr[r + 1]; ++k) {
       const double v = Mx[q->ridx[k]];
       if (q->ridx[k] == q->pivot[r]) continue;
       c = q->rcol[k];
       if (q->kind[c] == STATE) {
-        const int p = q->pos[c], hp = q->hi_x[p];
-        const double *Tp = q->T[p];
+        const int p = q->pos[c];
         acc -= v * q->s[p];
-        for (j = 0; j < hp; ++j) Tr[j] -= v * Tp[j];
+        Ts[ns] = q->T[p];
+        vs[ns++] = v;
+        if (ns == 3) {
+          const double *restrict T0 = Ts[0], *restrict T1 = Ts[1], *restrict T2 = Ts[2];
+          for (j = 0; j < hr; ++j) Tr[j] -= (vs[0] * T0[j] + vs[1] * T1[j]) + vs[2] * T2[j];
+          ns = 0;
+        }
       } else {
         Tr[q->pos[c]] -= v;
       }
+    }
+    for (i = 0; i < ns; ++i) {
+      const double *restrict T0 = Ts[i];
+      for (j = 0; j < hr; ++j) Tr[j] -= vs[i] * T0[j];
     }
     inv = 1.0 / piv;
     q->s[r] = acc * inv;
@@ -311,6 +357,13 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
     double ta;
     if (q->kind[a] == SLACK) continue;
     ta = qv[a];
+    if (q->kind[a] == STATE && q->xdiag[q->pos[a]] >= 0) {  /* (P E)_a = P_aa T_a */
+      const int p = q->pos[a];
+      const double v = Px[q->xdiag[p]];
+      q->xw[p] = v;
+      tx[p] = ta + v * q->s[p];
+      continue;
+    }
     memset(y, 0, sizeof y);
     for (k = q->prow[a]; k < q->prow[a + 1]; ++k) {  /* y = (P E)_a, ta = t_a */
       const double v = Px[q->pidx[k]];
@@ -337,17 +390,21 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
       for (j = 0; j <= m; ++j) q->H[p][j] += y[j];
     }
   }
+  /* (Y_p = P_pp T_p for the states with xdiag >= 0: T_p, weight P_pp) */
+#define Y_OF(p) (q->xdiag[p] >= 0 ? q->T[p] : q->Y[p])
+#define W_OF(p) (q->xdiag[p] >= 0 ? q->xw[p] : 1.0)
   for (k = 0; k < NX;) {
     const int p0 = q->xorder[k], hp = q->hi_x[p0];
-    const double *T0 = q->T[p0], *Y0 = q->Y[p0];
+    const double *T0 = q->T[p0], *Y0 = Y_OF(p0), w0 = W_OF(p0);
     if (k + 2 < NX && q->hi_x[q->xorder[k + 2]] == hp) {  /* three states */
       const int p1 = q->xorder[k + 1], p2 = q->xorder[k + 2];
-      const double *T1 = q->T[p1], *T2 = q->T[p2], *Y1 = q->Y[p1], *Y2 = q->Y[p2];
-      const double t0 = tx[p0], t1 = tx[p1], t2 = tx[p2];
+      const double *T1 = q->T[p1], *T2 = q->T[p2], *Y1 = Y_OF(p1), *Y2 = Y_OF(p2);
+      const double t0 = tx[p0], t1 = tx[p1], t2 = tx[p2], w1 = W_OF(p1), w2 = W_OF(p2);
       for (i = 0; i < hp; ++i) {
         double *restrict Hi = q->H[i];
         const double a0 = T0[i], a1 = T1[i], a2 = T2[i];
-        for (j = 0; j <= i; ++j) Hi[j] += (a0 * Y0[j] + a1 * Y1[j]) + a2 * Y2[j];
+        const double b0 = a0 * w0, b1 = a1 * w1, b2 = a2 * w2;
+        for (j = 0; j <= i; ++j) Hi[j] += (b0 * Y0[j] + b1 * Y1[j]) + b2 * Y2[j];
         q->g[i] += (t0 * a0 + t1 * a1) + t2 * a2;
       }
       k += 3;
@@ -355,13 +412,15 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
       const double t0 = tx[p0];
       for (i = 0; i < hp; ++i) {
         double *restrict Hi = q->H[i];
-        const double a0 = T0[i];
-        for (j = 0; j <= i; ++j) Hi[j] += a0 * Y0[j];
+        const double a0 = T0[i], b0 = a0 * w0;
+        for (j = 0; j <= i; ++j) Hi[j] += b0 * Y0[j];
         q->g[i] += t0 * a0;
       }
       k += 1;
     }
   }
+#undef Y_OF
+#undef W_OF
   for (i = 0; i < NU; ++i)  /* the upper triangle of H */
     for (j = i + 1; j < NU; ++j) q->H[i][j] = q->H[j][i];
   for (j = 0; j < NE; ++j) {
@@ -378,7 +437,31 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
     const int ri = r - NB, kind = q->row_kind[ri], gr = q->row_group[ri], pl = q->rin[ri];
     double off = 0;
     q->ce[pl] = 0;
-    if (kind == DENSE) {
+    if (kind == DENSE && q->g_row[gr][0] != ri && q->g_same[gr]) {
+      /* a second row with the first's pattern (init): C = +- the first's C exactly if
+       * its entries are +- the first's (C = M_X T + M_U is linear in them) */
+      const int r1 = q->g_row[gr][0] + NB;
+      int k1;
+      double sg = 0, scale = 0;
+      for (k = q->rowptr[r], k1 = q->rowptr[r1]; k < q->rowptr[r + 1]; ++k) {
+        const double v = Mx[q->ridx[k]];
+        c = q->rcol[k];
+        if (q->kind[c] == SLACK) { q->ce[pl] = v; continue; }
+        if (q->kind[c] == STATE) off += v * q->s[q->pos[c]];
+        while (q->kind[q->rcol[k1]] == SLACK) ++k1;
+        if (fabs(Mx[q->ridx[k1]]) > scale) { scale = fabs(Mx[q->ridx[k1]]); sg = v / Mx[q->ridx[k1]]; }
+        ++k1;
+      }
+      sg = sg < 0 ? -1.0 : 1.0;
+      for (k = q->rowptr[r], k1 = q->rowptr[r1]; k < q->rowptr[r + 1]; ++k) {
+        if (q->kind[q->rcol[k]] == SLACK) continue;
+        while (q->kind[q->rcol[k1]] == SLACK) ++k1;
+        if (fabs(Mx[q->ridx[k]] - sg * Mx[q->ridx[k1]]) > 1e-12 * scale)
+          return TRACOPT_DQP_BAD_STRUCTURE;
+        ++k1;
+      }
+      q->sgn2[gr] = sg;
+    } else if (kind == DENSE) {
       const int hi = q->g_hi[gr];
       for (j = 0; j < hi; ++j) y[j] = 0;
       for (k = q->rowptr[r]; k < q->rowptr[r + 1]; ++k) {
@@ -399,11 +482,12 @@ int tracopt_dqp_condense(tracopt_dqp *q, const double *Px, const double *qv, con
         for (j = 0; j < hi; ++j) q->CT[j][gr] = q->Cg[gr][j] = y[j];
       } else {  /* a second row: the same C up to the sign */
         double sg = 0, scale = 0;
+        const double *Cg = q->Cg[gr];
         for (j = 0; j < hi; ++j)
-          if (fabs(q->CT[j][gr]) > scale) { scale = fabs(q->CT[j][gr]); sg = y[j] / q->CT[j][gr]; }
+          if (fabs(Cg[j]) > scale) { scale = fabs(Cg[j]); sg = y[j] / Cg[j]; }
         sg = sg < 0 ? -1.0 : 1.0;
         for (j = 0; j < hi; ++j)
-          if (fabs(y[j] - sg * q->CT[j][gr]) > 1e-12 * scale) return TRACOPT_DQP_BAD_STRUCTURE;
+          if (fabs(y[j] - sg * Cg[j]) > 1e-12 * scale) return TRACOPT_DQP_BAD_STRUCTURE;
         q->sgn2[gr] = sg;
       }
     } else {
@@ -481,11 +565,29 @@ static int chol_pivot(double *Sk, int k, double *dinv) {
 }
 
 /* Cholesky S = R'R in place, R upper triangular (S and R in the upper triangle, by
- * rows): right-looking, two pivots at a time (rank-two updates, axpys along the rows);
+ * rows): right-looking, four pivots at a time (rank-four updates, axpys along the rows;
+ * the rest two and one at a time);
  * inverse pivots in dinv. 0 ok, 1 not positive definite */
 static int cholesky(double S[NU][NU], double *dinv) {
   int i, j, k;
-  for (k = 0; k + 1 < NU; k += 2) {
+  for (k = 0; k + 3 < NU; k += 4) {  /* four pivots, then a rank-four update */
+    double *restrict S0 = S[k], *restrict S1 = S[k + 1];
+    double *restrict S2 = S[k + 2], *restrict S3 = S[k + 3];
+    if (chol_pivot(S0, k, dinv)) return 1;
+    for (i = k + 1; i < NU; ++i) S1[i] -= S0[k + 1] * S0[i];
+    if (chol_pivot(S1, k + 1, dinv)) return 1;
+    for (i = k + 2; i < NU; ++i) S2[i] -= S0[k + 2] * S0[i] + S1[k + 2] * S1[i];
+    if (chol_pivot(S2, k + 2, dinv)) return 1;
+    for (i = k + 3; i < NU; ++i)
+      S3[i] -= (S0[k + 3] * S0[i] + S1[k + 3] * S1[i]) + S2[k + 3] * S2[i];
+    if (chol_pivot(S3, k + 3, dinv)) return 1;
+    for (j = k + 4; j < NU; ++j) {
+      double *restrict Sj = S[j];
+      const double t0 = S0[j], t1 = S1[j], t2 = S2[j], t3 = S3[j];
+      for (i = j; i < NU; ++i) Sj[i] -= (t0 * S0[i] + t1 * S1[i]) + (t2 * S2[i] + t3 * S3[i]);
+    }
+  }
+  for (; k + 1 < NU; k += 2) {
     double *restrict S0 = S[k], *restrict S1 = S[k + 1];
     if (chol_pivot(S0, k, dinv)) return 1;
     for (i = k + 1; i < NU; ++i) S1[i] -= S0[k + 1] * S0[i];
@@ -535,9 +637,9 @@ static double direction(tracopt_dqp *q, double amax, int corrector, double smu) 
     q->psi[i] -= (q->ll[i] * q->rpl[i] - rc) * q->isl[i];
   }
   for (j = 0; j <= NE; ++j) q->be[j] = -q->rd_e[j];
-  for (k = 0; k < q->n_bound; ++k) q->be[q->bs[k]] -= q->ce[b0 + k] * q->psi[b0 + k];
+  for (k = 0; k < q->n_bound; ++k) q->be[BS(k)] -= q->ce[b0 + k] * q->psi[b0 + k];
   for (g = 0; g < ng; ++g) {  /* the rows of the group, the slack block eliminated */
-    const int js = q->gs[g];
+    const int js = GS(g);
     const double be = q->be[js] - (q->ce[g] * q->psi[g] + q->ce[ng + g] * q->psi[ng + g]);
     q->be[js] = be;
     q->gv[g] = q->psi[g] + q->sgn2[g] * q->psi[ng + g] + q->ga12[g] * be * q->Dinv[js];
@@ -554,7 +656,7 @@ static double direction(tracopt_dqp *q, double amax, int corrector, double smu) 
   c_times(q, q->dzu, q->gv);  /* C_g dzu */
   for (j = 0; j <= NE; ++j) q->dze[j] = q->be[j] * q->Dinv[j];
   for (g = 0; g < ng; ++g) {
-    const int js = q->gs[g];
+    const int js = GS(g);
     const double dz = (q->be[js] - q->ga12[g] * q->gv[g]) * q->Dinv[js];
     q->dze[js] = dz;
     q->cdy[g] = q->gv[g] + q->ce[g] * dz;
@@ -562,7 +664,7 @@ static double direction(tracopt_dqp *q, double amax, int corrector, double smu) 
   }
   for (k = 0; k < q->n_short; ++k)
     q->cdy[s0 + k] = q->sc[k][0] * q->dzu[q->sj[k][0]] + q->sc[k][1] * q->dzu[q->sj[k][1]];
-  for (k = 0; k < q->n_bound; ++k) q->cdy[b0 + k] = q->ce[b0 + k] * q->dze[q->bs[k]];
+  for (k = 0; k < q->n_bound; ++k) q->cdy[b0 + k] = q->ce[b0 + k] * q->dze[BS(k)];
   /* the sides' steps; the largest ratio -d/v of a decreasing slack or multiplier v
    * (masked sides: d = 0) */
   for (i = 0; i < nr; ++i) {
@@ -605,10 +707,10 @@ static void newton_matrix(tracopt_dqp *q) {
   for (j = 0; j <= NE; ++j) q->D[j] = q->He[j];
   for (k = 0; k < q->n_bound; ++k) {  /* D_j without the dense rows of slack j */
     i = b0 + k;
-    q->D[q->bs[k]] += w[i] * q->ce[i] * q->ce[i];
+    q->D[BS(k)] += w[i] * q->ce[i] * q->ce[i];
   }
   for (g = 0; g < ng; ++g) {
-    const int js = q->gs[g];
+    const int js = GS(g);
     const double w1 = w[g], w2 = w[ng + g];
     const double c1 = q->ce[g], c2 = q->sgn2[g] * q->ce[ng + g];
     const double dr = q->D[js], d = dr + w1 * c1 * c1 + w2 * c2 * c2;
@@ -735,9 +837,9 @@ int tracopt_dqp_solve(tracopt_dqp *q, const tracopt_dqp_settings *set) {
       for (i = 0; i < NU; ++i) q->rd_u[i] += t * Hj[i];
     }
     for (j = 0; j <= NE; ++j) q->rd_e[j] = q->ge[j] + q->He[j] * q->ze[j];
-    for (k = 0; k < q->n_bound; ++k) q->rd_e[q->bs[k]] += q->ce[b0 + k] * lr[b0 + k];
+    for (k = 0; k < q->n_bound; ++k) q->rd_e[BS(k)] += q->ce[b0 + k] * lr[b0 + k];
     for (g = 0; g < ng; ++g) {
-      q->rd_e[q->gs[g]] += q->ce[g] * lr[g] + q->ce[ng + g] * lr[ng + g];
+      q->rd_e[GS(g)] += q->ce[g] * lr[g] + q->ce[ng + g] * lr[ng + g];
       q->gv[g] = lr[g] + q->sgn2[g] * lr[ng + g];
     }
     for (k = 0; k < q->n_short; ++k) {
