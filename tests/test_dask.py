@@ -18,7 +18,7 @@ from test_parallel import same_surface, squares
 
 import tracopt
 from tracopt.common.errors import InputError
-from tracopt.parallel.cluster import SWEEP_SETTINGS, local_cluster, sweep_environment
+from tracopt.parallel.cluster import SWEEP_SETTINGS, local_cluster, sweep_config_yaml
 from tracopt.parallel.failures import SweepError
 from tracopt.parallel.store import ChunkStore, chunk_name
 from tracopt.parallel.sweep import chunk_bounds, run_sweep
@@ -50,9 +50,12 @@ def client():
 
 
 def _settings():
+    import os
+
     import dask
 
-    return {key: dask.config.get(key) for key in SWEEP_SETTINGS}
+    return ({key: dask.config.get(key) for key in SWEEP_SETTINGS},
+            os.environ.get("MALLOC_TRIM_THRESHOLD_"), os.environ.get("OMP_NUM_THREADS"))
 
 
 def test_the_local_cluster_runs_every_process_with_the_sweep_settings(client):
@@ -61,18 +64,28 @@ def test_the_local_cluster_runs_every_process_with_the_sweep_settings(client):
     assert SWEEP_SETTINGS["distributed.worker.profile.enabled"] is False
     on_workers = client.run(_settings)
     assert len(on_workers) == 2
-    assert all(v == SWEEP_SETTINGS for v in on_workers.values())
+    for settings, trim, omp in on_workers.values():
+        assert settings == SWEEP_SETTINGS
+        assert trim is None  # glibc's own malloc policy in the workers
+        assert omp == "1"  # Dask's other pre-spawn variables are kept
     # set only while the cluster started: this process keeps Dask's defaults
     assert dask.config.get("distributed.worker.profile.enabled") is True
+    assert dask.config.get("distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_") == 65536
 
 
-def test_the_sweep_environment_reads_back_as_the_settings():
+def test_the_sweep_config_file_reads_back_as_the_settings(tmp_path):
+    import copy
+
     import dask
 
-    env = sweep_environment()
-    assert len(env) == len(SWEEP_SETTINGS)
-    with dask.config.set(dask.config.collect_env(env)):
-        assert _settings() == SWEEP_SETTINGS
+    (tmp_path / "tracopt-sweeps.yaml").write_text(sweep_config_yaml())
+    found = dask.config.collect(paths=[str(tmp_path)], env={})
+    merged = copy.deepcopy(dask.config.config)  # as Dask merges a file over its defaults
+    dask.config.update(merged, found)
+    for key, value in SWEEP_SETTINGS.items():
+        assert dask.config.get(key, config=merged) == value, key
+    assert dask.config.get("distributed.nanny.pre-spawn-environ.OMP_NUM_THREADS",
+                           config=merged) == 1  # the defaults beside it are kept
 
 
 @pytest.mark.parametrize("bad", [0, -1, 1.5, True, "2"])

@@ -28,6 +28,9 @@ from ..common.errors import InputError
 from .failures import CHUNK_ERRORS, failure_text
 from .store import chunk_name, sweep_hash
 
+#: The examples need Dask (conftest.py skips them without it).
+__doctest_requires__ = ("distributed", "yaml")
+
 #: What to install for ``scheduler=``.
 EXTRA = "pip install 'tracopt[distributed]'"
 
@@ -36,32 +39,60 @@ TIMEOUT_ENV = "TRACOPT_CONNECT_TIMEOUT"
 
 #: Dask settings for the processes of a cluster that runs CPU-bound sweeps
 #: (docs/scaling.md, "Dask settings for sweeps"). Dask's defaults suit interactive work:
-#: every worker samples its task thread's stack every 10 ms (the profiler), and every
-#: process measures its event loop every 20 ms, its system metrics every 0.5 s and (a
-#: nanny) its worker's memory every 0.1 s. On a 2-worker LocalCluster those timers cost
-#: ~0.14 s of CPU a second with nothing to do, and a sweep's CPU besides its chunks fell
-#: from +20-31 % to +9-11 % with these settings (the measurements are in the docs). The
-#: event loop is still checked every second (Dask warns of a stall beyond 3 s), and a
-#: nanny still restarts a worker past its memory limit, within a second.
+#:
+#: * every worker samples its task thread's stack every 10 ms (the profiler), and every
+#:   process times its event loop every 20 ms, reads its system metrics every 0.5 s and
+#:   (a nanny) its worker's memory every 0.1 s: ~0.14 s of CPU a second on an idle
+#:   2-worker LocalCluster. The event loop is still checked every second here (Dask warns
+#:   of a stall beyond 3 s), and a nanny still restarts a worker past its memory limit,
+#:   within a second;
+#: * a nanny starts its worker with ``MALLOC_TRIM_THRESHOLD_=65536``, which makes glibc
+#:   hand freed memory back at once and map every array of 128 KiB or more afresh: a
+#:   40^3 surface then takes 4.6x the page faults and +7 % CPU in one process. ``None``
+#:   unsets it (Dask's rule); a worker's memory then stays near its peak between chunks
+#:   (~250 MiB, "Memory per worker").
 SWEEP_SETTINGS = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",
     "distributed.admin.system-monitor.interval": "5s",
     "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
 }
 
 
-def sweep_environment() -> dict:
-    """:data:`SWEEP_SETTINGS` as environment variables, for ``dask scheduler`` and
-    ``dask worker`` started from a shell.
+def sweep_config_yaml() -> str:
+    """:data:`SWEEP_SETTINGS` as a Dask configuration file, for ``dask scheduler`` and
+    ``dask worker`` started from a shell: save it as, e.g.,
+    ``~/.config/dask/tracopt-sweeps.yaml`` on every machine of the cluster (or in the
+    folder ``$DASK_CONFIG`` names) before starting them.
+
+    (Environment variables cannot carry the settings: Dask lowercases their names, so
+    they cannot unset ``MALLOC_TRIM_THRESHOLD_``.)
 
     Examples
     --------
-    >>> sweep_environment()["DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED"]
-    'False'
+    >>> print(sweep_config_yaml())  # doctest: +ELLIPSIS
+    # Dask settings for tracopt's CPU-bound sweeps (docs/scaling.md)
+    distributed:
+      admin:
+        system-monitor:
+          interval: 5s
+        tick:
+          interval: 1s
+    ...
     """
-    return {"DASK_" + key.upper().replace(".", "__").replace("-", "_"): str(value)
-            for key, value in SWEEP_SETTINGS.items()}
+    _distributed()  # one clear error without Dask (PyYAML comes with it)
+    import yaml
+
+    nested: dict = {}
+    for key, value in SWEEP_SETTINGS.items():
+        *path, last = key.split(".")
+        d = nested
+        for part in path:
+            d = d.setdefault(part, {})
+        d[last] = value
+    return ("# Dask settings for tracopt's CPU-bound sweeps (docs/scaling.md)\n"
+            + yaml.safe_dump(nested, default_flow_style=False))
 
 
 def local_cluster(n_workers: int = 2, **kwargs):
