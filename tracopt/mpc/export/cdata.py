@@ -68,18 +68,7 @@ def generate_function(fn: ca.Function, name: str, folder: Path) -> tuple:
     calling convention ``int name(const double** arg, double** res, int* iw, double* w,
     int mem)`` and the work sizes as macros ``<name>_SZ_ARG`` ... in the header.
     """
-    sym = fn.mx_in() if fn.is_a("MXFunction") else fn.sx_in()
-    renamed = ca.Function(name, sym, fn.call(sym), fn.name_in(), fn.name_out())
-    with tempfile.TemporaryDirectory() as tmp:
-        gen = ca.CodeGenerator(f"{name}.c", {"with_header": True, "casadi_int": "int",
-                                             "casadi_real": "double"})
-        gen.add(renamed)
-        gen.generate(f"{tmp}{os.sep}")
-        code = (Path(tmp) / f"{name}.c").read_text()
-        header = (Path(tmp) / f"{name}.h").read_text()
-    (folder / f"{name}.c").write_text(_inline_fmax(_void_unused(code)))
-    (folder / f"{name}.h").write_text(header)
-    return renamed.sz_arg(), renamed.sz_res(), renamed.sz_iw(), renamed.sz_w()
+    return _generate({name: fn}, name, folder, every_pointer=False)[name]
 
 
 #: CasADi's reads of an input entry and writes of an output entry, each with a test for
@@ -102,6 +91,11 @@ def generate_functions(fns: dict, name: str, folder: Path) -> dict:
     (a comment at the top of the file says so). Returns {key: (sz_arg, sz_res, sz_iw,
     sz_w)}.
     """
+    return _generate(fns, name, folder, every_pointer=True)
+
+
+def _generate(fns: dict, name: str, folder: Path, every_pointer: bool) -> dict:
+    """The functions ``fns`` as ``<name>.c`` / ``.h`` (see :func:`generate_functions`)."""
     sizes = {}
     with tempfile.TemporaryDirectory() as tmp:
         gen = ca.CodeGenerator(f"{name}.c", {"with_header": True, "casadi_int": "int",
@@ -112,11 +106,13 @@ def generate_functions(fns: dict, name: str, folder: Path) -> dict:
             gen.add(renamed)
             sizes[key] = (renamed.sz_arg(), renamed.sz_res(), renamed.sz_iw(), renamed.sz_w())
         gen.generate(f"{tmp}{os.sep}")
-        code = (Path(tmp) / f"{name}.c").read_text()
+        code = _inline_fmax(_void_unused((Path(tmp) / f"{name}.c").read_text()))
         header = (Path(tmp) / f"{name}.h").read_text()
-    note = ("/* tracopt: the functions of this file need every input and every output "
-            "pointer (no NULL: CasADi's tests for them are left out). */\n")
-    (folder / f"{name}.c").write_text(note + _no_null_tests(_inline_fmax(_void_unused(code))))
+    if every_pointer:
+        code = ("/* tracopt: the functions of this file need every input and every output "
+                "pointer (no NULL: CasADi's tests for them are left out). */\n"
+                + _no_null_tests(code))
+    (folder / f"{name}.c").write_text(code)
     (folder / f"{name}.h").write_text(header)
     return sizes
 
