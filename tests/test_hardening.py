@@ -299,6 +299,22 @@ def test_surface_api_max_points_raises_the_limit():
     assert surf.status.tolist() == [["optimal"] * 2] * 2
 
 
+def test_a_surface_file_whose_limit_is_raised_runs_beyond_the_api_default(tmp_path, capsys):
+    # the file's [limits] max_points (checked by the runner) reaches limit_surface:
+    # before, a surface over the API's default of 100,000 points was refused there
+    # with a hint at the Python keyword, after the file's own check had passed
+    path = write(tmp_path, 'kind = "limit-surface"\n[soil]\nname = "dry-sand"\n[surface]\n'
+                 'radius = {start = 0.05, stop = 1.0, num = 101}\n'
+                 'friction_angle = {start = 20.0, stop = 45.0, num = 1000}\n'
+                 '[output]\nformats = ["npz"]\n[limits]\nmax_points = 101000\n')
+    code, out, err = cli(capsys, "run", path, "--out", tmp_path / "out", "--json")
+    assert code == 0, err
+    res = json.loads(out)["results"]
+    assert res["points"] == 101000 and res["shape"] == [101, 1000]
+    with np.load(tmp_path / "out" / "surface.npz") as d:
+        assert d["sinkage_ratio"].shape == (101, 1000)
+
+
 def test_wheel_forces_api_work_limit():
     with pytest.raises(WorkLimitError, match=r"grid of shape \(100000, 1000\)"):
         tracopt.wheel_forces(WHEEL, SAND, np.full((100000, 1), 0.01), np.zeros((1, 1000)))

@@ -312,6 +312,7 @@ def _solve_surface(p: SurfaceProblem, progress):
     surf = limit_surface(p.soil.soil, radius=list(axes.pop("radius")), width=p.width,
                          slip=p.slip, progress=progress, workers=p.run.workers,
                          scheduler=p.run.scheduler, out=p.run.chunks,
+                         max_points=math.prod(len(v) for _, v in p.axes),  # checked by work()
                          **{k: list(v) for k, v in axes.items()})
     hr = surf.sinkage_ratio[np.isfinite(surf.sinkage_ratio)]
     status, counts = np.unique(surf.status, return_counts=True)
