@@ -40,14 +40,18 @@ friction_angle = { start = 25.0, stop = 40.0, num = 12 }
 [output]
 formats = ["npz", "csv", "png"]
 """
-#: A surface on two local worker processes (issue 16): 24,000 points, ~10 s.
+#: A surface on two local worker processes (issue 16): 200,000 points, ~10 s on a quiet
+#: 2-core machine (the signal comes 1.5-3 s in; the former 24,000 points took ~3 s in
+#: all once surfaces got cheaper, and a run could end before its signal).
 SURFACE_PARALLEL = """kind = "limit-surface"
 [soil]
 name = "dry-sand"
 [surface]
-radius = { start = 0.05, stop = 1.0, num = 40 }
-friction_angle = { start = 20.0, stop = 45.0, num = 30 }
-shear_deformation_modulus = { start = 0.005, stop = 0.05, num = 20 }
+radius = { start = 0.05, stop = 1.0, num = 100 }
+friction_angle = { start = 20.0, stop = 45.0, num = 50 }
+shear_deformation_modulus = { start = 0.005, stop = 0.05, num = 40 }
+[limits]
+max_points = 200000
 [run]
 workers = 2
 [output]
